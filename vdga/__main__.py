@@ -1,0 +1,3 @@
+from vdga.cli import main
+
+main()

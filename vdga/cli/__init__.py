@@ -1,0 +1,69 @@
+"""The ``vdga`` command.
+
+Thin on purpose: each subcommand lives in its own module under ``vdga.cli`` and imports the
+heavy libraries (Open3D, scikit-learn, Rerun) inside the command function, so that
+``vdga --help`` and ``vdga info`` start fast. Only this layer chooses exit codes: a
+:class:`vdga.VdgaError` becomes one line on stderr and exit status 1.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from vdga._errors import VdgaError
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="vdga",
+    help="Perception for a shank-worn depth camera + IMU + heel FSR (ground plane, gait phase, "
+    "camera-IMU calibration, Rerun views).\n\nExample: vdga simulate walk -o walk.bag && vdga info walk.bag",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+    rich_markup_mode=None,
+)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", help="Print the version and exit."),
+) -> None:
+    if version:
+        from vdga import __version__
+
+        typer.echo(f"vdga {__version__}")
+        raise typer.Exit()
+
+
+def _register() -> None:
+    # Explicit list: each module adds its commands to ``app``.
+    from vdga.cli import (
+        _bench,
+        _calibrate,
+        _gait,
+        _info,
+        _process,
+        _simulate,
+        _view,
+    )
+
+    for mod in (_info, _simulate, _process, _gait, _calibrate, _view, _bench):
+        mod.register(app)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the console script; maps known errors to one line and exit 1."""
+    try:
+        app(args=argv, prog_name="vdga")
+    except VdgaError as exc:
+        typer.echo(f"vdga: error: {exc}", err=True)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        typer.echo("vdga: interrupted", err=True)
+        sys.exit(130)

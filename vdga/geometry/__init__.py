@@ -1,0 +1,6 @@
+"""Frames, camera model, mount calibration (plain data; no I/O)."""
+
+from vdga.geometry._camera import PinholeCamera
+from vdga.geometry._mount import CheckerboardTarget, MountCalibration
+
+__all__ = ["CheckerboardTarget", "MountCalibration", "PinholeCamera"]

@@ -1,0 +1,1 @@
+"""vdga.ground"""
