@@ -44,13 +44,14 @@ def _register() -> None:
         _bench,
         _calibrate,
         _gait,
+        _ground,
         _info,
         _process,
         _simulate,
         _view,
     )
 
-    for mod in (_info, _simulate, _process, _gait, _calibrate, _view, _bench):
+    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench):
         mod.register(app)
 
 
