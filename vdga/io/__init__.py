@@ -1,1 +1,15 @@
-"""vdga.io"""
+"""Recording I/O: ROS1 bags, ROS2 bags (sqlite3/mcap), MCAP files; Kalibr calibration files.
+
+Readers stream typed, time-ordered records (:mod:`vdga.records`) with constant memory; the
+writer writes the same topics (and the simulator's ground truth).
+"""
+
+from vdga.io._topics import TRUTH_TOPICS, load_topic_map, parse_topic_overrides
+from vdga.io._writer import RecordingWriter
+
+__all__ = [
+    "TRUTH_TOPICS",
+    "RecordingWriter",
+    "load_topic_map",
+    "parse_topic_overrides",
+]
