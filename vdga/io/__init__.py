@@ -4,12 +4,20 @@ Readers stream typed, time-ordered records (:mod:`vdga.records`) with constant m
 writer writes the same topics (and the simulator's ground truth).
 """
 
+from vdga.io._reader import Recording, open_recording, sniff_format
+from vdga.io._series import ImuSeries, StampedArray, TruthSeries
 from vdga.io._topics import TRUTH_TOPICS, load_topic_map, parse_topic_overrides
 from vdga.io._writer import RecordingWriter
 
 __all__ = [
     "TRUTH_TOPICS",
+    "ImuSeries",
+    "Recording",
     "RecordingWriter",
+    "StampedArray",
+    "TruthSeries",
     "load_topic_map",
+    "open_recording",
     "parse_topic_overrides",
+    "sniff_format",
 ]

@@ -1,0 +1,506 @@
+"""Reading recordings with rosbags' AnyReader: typed, time-ordered, streaming records."""
+
+from __future__ import annotations
+
+import contextlib
+import sqlite3
+import struct
+from collections.abc import Collection, Iterator
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from vdga._errors import RecordingError
+from vdga.geometry import PinholeCamera
+from vdga.io._decode import decode_camera_info, decode_depth, decode_intensity, header_ns
+from vdga.io._series import ImuSeries, StampedArray, TruthSeries
+from vdga.io._topics import MSGTYPES, TRUTH_MSGTYPES, TRUTH_TOPICS
+from vdga.records import (
+    CameraInfo,
+    DepthFrame,
+    HeelPressureSample,
+    ImuSample,
+    IntensityFrame,
+    Record,
+    StreamKind,
+    TopicMap,
+)
+
+__all__ = ["Recording", "open_recording", "sniff_format"]
+
+_MAGIC_ROS1 = b"#ROSBAG V2.0"
+_MAGIC_MCAP = b"\x89MCAP0\r\n"
+_MAGIC_SQLITE = b"SQLite format 3\x00"
+_EXPECTED = "expected a ROS1 .bag, a ROS2 bag folder (sqlite3 or mcap) or a .mcap file"
+_KNOWN_OTHER = {
+    b"\x89PNG": "a PNG image",
+    b"\xff\xd8\xff": "a JPEG image",
+    b"PK\x03\x04": "a zip archive",
+    b"\x1f\x8b": "a gzip archive",
+    b"%PDF": "a PDF document",
+    b"\x93NUMPY": "a numpy .npy file",
+}
+
+
+def _rosbags_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions rosbags and its storage back-ends raise on unreadable input."""
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as ReaderError1
+    from rosbags.rosbag2 import ReaderError as ReaderError2
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+
+    errs: list[type[BaseException]] = [
+        AnyReaderError, ReaderError1, ReaderError2, SerdeError, TypesysError,
+        sqlite3.Error, struct.error, EOFError, UnicodeDecodeError,
+    ]  # fmt: skip
+    with contextlib.suppress(ImportError):  # rosbags' sqlite3 back-end (optional in rosbags)
+        import apsw
+
+        errs.append(apsw.Error)
+    with contextlib.suppress(ImportError):
+        import zstandard
+
+        errs.append(zstandard.ZstdError)
+    return tuple(errs)
+
+
+def _describe(exc: BaseException) -> str:
+    text = " ".join(str(a) for a in exc.args) if exc.args else type(exc).__name__
+    text = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+    low = text.lower()
+    if "index" in low and ("damaged" in low or "header could not" in low):
+        return (
+            "ROS1 bag is truncated or its index is missing/damaged (was the recorder killed?); "
+            f"rebuild the index with `rosbag reindex` ({text})"
+        )
+    if "end magic" in low:
+        return f"MCAP file is truncated (no footer; was the recorder killed?) ({text})"
+    if "malformed" in low or "not a database" in low:
+        return f"ROS2 sqlite3 storage is corrupt or truncated ({text})"
+    return f"recording is corrupt or truncated: {text}"
+
+
+@contextlib.contextmanager
+def _mapped(path: Path, topic: str | None = None) -> Iterator[None]:
+    """Turn rosbags' and its back-ends' exceptions into one-line RecordingErrors."""
+    try:
+        yield
+    except RecordingError:
+        raise
+    except _rosbags_errors() as exc:
+        raise RecordingError(path, _describe(exc), topic=topic) from exc
+
+
+def sniff_format(path: str | Path) -> str:
+    """The recording format at ``path``: ``"ros1"``, ``"mcap"``, ``"ros2"`` (folder) or ``"db3"``.
+
+    Raises
+    ------
+    RecordingError
+        If the path is missing, empty or not a recording (names what it looks like).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise RecordingError(path, f"no such file or folder; {_EXPECTED}")
+    if path.is_dir():
+        if not (path / "metadata.yaml").is_file():
+            raise RecordingError(
+                path, f"folder has no metadata.yaml, so it is not a ROS2 bag; {_EXPECTED}"
+            )
+        return "ros2"
+    try:
+        with path.open("rb") as f:
+            head = f.read(16)
+    except OSError as exc:
+        raise RecordingError(path, f"cannot read: {exc.strerror}") from None
+    if not head:
+        raise RecordingError(path, f"file is empty; {_EXPECTED}")
+    suffix = path.suffix.lower()
+    for magic, fmt, want in (
+        (_MAGIC_ROS1, "ros1", ".bag"),
+        (_MAGIC_MCAP, "mcap", ".mcap"),
+        (_MAGIC_SQLITE, "db3", ".db3"),
+    ):
+        if head.startswith(magic):
+            if suffix != want:
+                raise RecordingError(
+                    path,
+                    f"file content is {fmt} but its name ends in {suffix!r}; rename it to *{want}",
+                )
+            return fmt
+    what = next((v for k, v in _KNOWN_OTHER.items() if head.startswith(k)), None)
+    if what is None:
+        what = (
+            "a text file"
+            if all(32 <= b < 127 or b in (9, 10, 13) for b in head)
+            else "not a recording"
+        )
+    if suffix in (".bag", ".mcap", ".db3"):
+        raise RecordingError(
+            path,
+            f"file is named *{suffix} but its content is {what} (bad magic bytes); {_EXPECTED}",
+        )
+    raise RecordingError(path, f"file is {what} (suffix {suffix!r}); {_EXPECTED}")
+
+
+def open_recording(path: str | Path, topics: TopicMap = TopicMap()) -> Recording:  # noqa: B008
+    """Open a recording for streaming reads.
+
+    Parameters
+    ----------
+    path : str or Path
+        ROS1 ``.bag``, ROS2 bag folder (sqlite3 or mcap storage), ``.mcap`` file (or a ROS2
+        ``.db3`` storage file).
+    topics : TopicMap
+        Topic of each stream (remap non-default names here).
+
+    Returns
+    -------
+    Recording
+        Open; use it as a context manager (``with open_recording(p) as rec:``) so it is
+        closed.
+
+    Raises
+    ------
+    RecordingError
+        If the path is missing, not a recording, truncated/corrupt, or holds no messages.
+    """
+    rec = Recording(path, topics)
+    rec.open()
+    return rec
+
+
+class Recording:
+    """An open recording; see :func:`open_recording`.
+
+    Attributes
+    ----------
+    path : Path
+        The recording.
+    format : str
+        ``"ros1"``, ``"ros2"``, ``"mcap"`` or ``"db3"``.
+    topic_map : TopicMap
+        Topic of each stream.
+    topics : dict of str to (str, int)
+        Every topic in the file: ``{topic: (msgtype, message count)}``.
+    camera : PinholeCamera or None
+        Intrinsics of the first camera-info message (None when there is none).
+    start_ns, end_ns : int
+        Log time of the first and last message, nanoseconds.
+    message_count : int
+        Number of messages.
+    """
+
+    def __init__(self, path: str | Path, topics: TopicMap = TopicMap()) -> None:  # noqa: B008
+        self.path = Path(path)
+        self.topic_map = topics
+        self.format = ""
+        self.topics: dict[str, tuple[str, int]] = {}
+        self.camera: PinholeCamera | None = None
+        self.camera_stamp_ns: int | None = None
+        self.start_ns = 0
+        self.end_ns = 0
+        self.message_count = 0
+        self._reader: Any = None
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def open(self) -> None:
+        """Open the file and read its summary and first camera info."""
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        self.format = sniff_format(self.path)
+        with _mapped(self.path):
+            try:
+                reader = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+                reader.open()
+            except FileNotFoundError as exc:  # rosbags: a ROS2 file listed in metadata.yaml is gone
+                raise RecordingError(self.path, f"missing part of the recording: {exc}") from None
+        self._reader = reader
+        try:
+            self.topics = {
+                t: (info.msgtype or "?", int(info.msgcount)) for t, info in reader.topics.items()
+            }
+            self.message_count = int(reader.message_count)
+            if self.message_count == 0:
+                raise RecordingError(self.path, "recording is empty (no messages)")
+            self.start_ns, self.end_ns = int(reader.start_time), int(reader.end_time)
+            # rosbags' end_time is one past the last message's log time.
+            self.end_ns = max(self.start_ns, self.end_ns - 1)
+            self._read_first_camera()
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Close the file (idempotent)."""
+        reader, self._reader = self._reader, None
+        if reader is not None:
+            with contextlib.suppress(Exception):
+                reader.close()
+
+    def __enter__(self) -> Recording:
+        if self._reader is None:
+            self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"Recording({str(self.path)!r}, format={self.format!r}, messages={self.message_count})"
+        )
+
+    # -- helpers ------------------------------------------------------------------------------
+    @property
+    def duration_s(self) -> float:
+        """Seconds between the first and last message's log time."""
+        return (self.end_ns - self.start_ns) / 1e9
+
+    def has(self, kind: StreamKind) -> bool:
+        """Whether the recording has the stream's topic (with any message type)."""
+        return self.topic_map.topic(kind) in self.topics
+
+    def _check_open(self) -> Any:
+        if self._reader is None:
+            raise RecordingError(
+                self.path, "recording is closed (use it inside `with open_recording(...)`)"
+            )
+        return self._reader
+
+    def _require(self, topic: str, msgtype: str, what: str) -> None:
+        if topic not in self.topics:
+            present = ", ".join(
+                f"{t} ({m.split('/')[-1]})" for t, (m, _) in sorted(self.topics.items())
+            )
+            raise RecordingError(
+                self.path,
+                f"no {what} topic {topic} ({msgtype}) in the recording; topics present: {present}; "
+                f"remap with --topic {what}=/name",
+                topic=topic,
+            )
+        found = self.topics[topic][0]
+        if found != msgtype:
+            raise RecordingError(
+                self.path, f"topic has type {found}, expected {msgtype}", topic=topic
+            )
+
+    def messages(self, topics: Collection[str]) -> Iterator[tuple[str, int, Any]]:
+        """Low level: ``(topic, log_ns, message)`` of the given topics, in log-time order.
+
+        Messages are rosbags' deserialised message objects (ROS1 and ROS2 field names
+        differ for CameraInfo: ``K`` vs ``k``). Topics not in the file are skipped.
+        """
+        reader = self._check_open()
+        conns = [c for c in reader.connections if c.topic in set(topics)]
+        if not conns:
+            return
+        it = reader.messages(connections=conns)
+        deserialize = reader.deserialize
+        topic: str | None = None
+        with _mapped(self.path):
+            try:
+                for conn, log_ns, raw in it:
+                    topic = conn.topic
+                    yield topic, int(log_ns), deserialize(raw, conn.msgtype)
+            finally:
+                it.close()
+
+    def _read_first_camera(self) -> None:
+        topic = self.topic_map.cam_info
+        if self.topics.get(topic, ("",))[0] != MSGTYPES[StreamKind.CAM_INFO]:
+            return
+        gen = self.messages([topic])
+        try:
+            for _, _, msg in gen:
+                self.camera = decode_camera_info(msg, self.path, topic)
+                self.camera_stamp_ns = header_ns(msg)
+                break
+        finally:
+            gen.close()
+
+    # -- streams ------------------------------------------------------------------------------
+    def stream(
+        self,
+        kinds: Collection[StreamKind] | None = None,
+        *,
+        require: bool = True,
+        check_camera: bool = True,
+    ) -> Iterator[Record]:
+        """Typed records of the requested streams in log-time order, one message in memory.
+
+        Parameters
+        ----------
+        kinds : collection of StreamKind, optional
+            Streams to read; default every device stream present in the recording.
+        require : bool
+            Raise when a requested stream's topic is absent (default). With False, absent
+            streams are skipped.
+        check_camera : bool
+            Raise when a depth or intensity frame's size differs from the latest camera info
+            (or :attr:`camera` before the first one in the stream).
+
+        Yields
+        ------
+        DepthFrame, IntensityFrame, CameraInfo, ImuSample or HeelPressureSample
+            ``stamp_ns`` is ``header.stamp`` (log time for heel pressure). Records keep the
+            file's order: duplicated or decreasing header stamps are passed on, not dropped
+            (``vdga info`` counts them).
+
+        Raises
+        ------
+        RecordingError
+            On a missing topic (with ``require``), a wrong message type, an unknown image
+            encoding, a frame size differing from the camera info, or a corrupt file.
+        """
+        tm = self.topic_map
+        if kinds is None:
+            kinds = [k for k in StreamKind if self.has(k)]
+            require = False
+        kinds = [StreamKind(k) for k in kinds]
+        wanted: dict[str, StreamKind] = {}
+        for kind in kinds:
+            topic = tm.topic(kind)
+            if topic not in self.topics and not require:
+                continue
+            self._require(topic, MSGTYPES[kind], kind.value)
+            wanted[topic] = kind
+        camera = self.camera
+        path = self.path
+        for topic, log_ns, msg in self.messages(wanted):
+            kind = wanted[topic]
+            if kind is StreamKind.HEEL_PRESSURE:
+                yield HeelPressureSample(log_ns, float(msg.data))
+                continue
+            stamp = header_ns(msg)
+            if kind is StreamKind.IMU:
+                o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+                yield ImuSample(
+                    stamp,
+                    np.array([o.x, o.y, o.z, o.w]),
+                    np.array([g.x, g.y, g.z]),
+                    np.array([a.x, a.y, a.z]),
+                )
+            elif kind is StreamKind.DEPTH or kind is StreamKind.INTENSITY:
+                if kind is StreamKind.DEPTH:
+                    img = decode_depth(msg, path, topic, stamp)
+                else:
+                    img = decode_intensity(msg, path, topic, stamp)
+                if (
+                    check_camera
+                    and camera is not None
+                    and img.shape != (camera.height, camera.width)
+                ):
+                    raise RecordingError(
+                        path,
+                        f"{kind.value} image at stamp {stamp} ns is {img.shape[1]}x{img.shape[0]} but "
+                        f"camera info {tm.cam_info} says {camera.width}x{camera.height}",
+                        topic=topic,
+                    )
+                yield (
+                    DepthFrame(stamp, img)
+                    if kind is StreamKind.DEPTH
+                    else IntensityFrame(stamp, img)
+                )
+            else:
+                camera = decode_camera_info(msg, path, topic)
+                yield CameraInfo(stamp, camera)
+
+    def read_imu(self) -> ImuSeries:
+        """All IMU samples as arrays (log-time order; nothing dropped).
+
+        Raises
+        ------
+        RecordingError
+            If the IMU topic is absent or not ``sensor_msgs/Imu``.
+        """
+        topic = self.topic_map.imu
+        self._require(topic, MSGTYPES[StreamKind.IMU], "imu")
+        n = self.topics[topic][1]
+        t = np.empty(n, dtype=np.int64)
+        v = np.empty((n, 10), dtype=np.float64)
+        i = 0
+        for _, _, m in self.messages([topic]):
+            s, o, g, a = m.header.stamp, m.orientation, m.angular_velocity, m.linear_acceleration
+            t[i] = s.sec * 1_000_000_000 + s.nanosec
+            v[i] = (o.x, o.y, o.z, o.w, g.x, g.y, g.z, a.x, a.y, a.z)
+            i += 1
+        t, v = t[:i], v[:i]
+        return ImuSeries(t, v[:, 0:4].copy(), v[:, 4:7].copy(), v[:, 7:10].copy())
+
+    def read_heel_pressure(self) -> tuple[np.ndarray, np.ndarray]:
+        """Heel FSR voltages: ``(stamp_ns (N,) int64 log time, voltage_v (N,) float64)``.
+
+        Raises
+        ------
+        RecordingError
+            If the heel-pressure topic is absent or not ``std_msgs/Float32``.
+        """
+        topic = self.topic_map.heel_pressure
+        self._require(topic, MSGTYPES[StreamKind.HEEL_PRESSURE], "heel_pressure")
+        n = self.topics[topic][1]
+        t = np.empty(n, dtype=np.int64)
+        v = np.empty(n, dtype=np.float64)
+        i = 0
+        for _, log_ns, m in self.messages([topic]):
+            t[i] = log_ns
+            v[i] = m.data
+            i += 1
+        return t[:i], v[:i]
+
+    def read_truth(self) -> TruthSeries:
+        """Ground truth of a simulator recording; fields are None for absent topics."""
+        out: dict[str, Any] = {}
+        present = {
+            k: topic
+            for k, topic in TRUTH_TOPICS.items()
+            if self.topics.get(topic, ("",))[0] == TRUTH_MSGTYPES[k]
+        }
+        if not present:
+            return TruthSeries()
+        stamps: dict[str, list[int]] = {k: [] for k in present}
+        vals: dict[str, list[Any]] = {k: [] for k in present}
+        key_of = {topic: k for k, topic in present.items()}
+        for topic, log_ns, m in self.messages(list(present.values())):
+            k = key_of[topic]
+            if k in ("camera_pose", "imu_pose"):
+                p, q = m.pose.position, m.pose.orientation
+                stamps[k].append(header_ns(m))
+                vals[k].append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+            elif k == "heel_strike":
+                stamps[k].append(int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec))
+            elif k == "ground_plane":
+                stamps[k].append(log_ns)
+                vals[k].append(np.asarray(m.coef, dtype=np.float64))
+            else:
+                stamps[k].append(log_ns)
+                vals[k].append(m.data)
+        from scipy.spatial.transform import Rotation
+
+        for k in present:
+            t = np.asarray(stamps[k], dtype=np.int64)
+            if k == "heel_strike":
+                out["heel_strike_ns"] = t
+            elif k in ("camera_pose", "imu_pose"):
+                a = np.asarray(vals[k], dtype=np.float64).reshape(-1, 7)
+                T = np.tile(np.eye(4), (len(a), 1, 1))
+                if len(a):
+                    T[:, :3, :3] = Rotation.from_quat(a[:, 3:7]).as_matrix()
+                T[:, :3, 3] = a[:, :3]
+                out[k] = StampedArray(t, T)
+            elif k == "ground_plane":
+                out[k] = StampedArray(t, np.asarray(vals[k], dtype=np.float64).reshape(-1, 4))
+            elif k == "ground_visible":
+                out[k] = StampedArray(t, np.asarray(vals[k], dtype=bool))
+            else:
+                out[k] = StampedArray(t, np.asarray(vals[k], dtype=np.float64))
+        return TruthSeries(**out)
