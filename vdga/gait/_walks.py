@@ -1,0 +1,382 @@
+"""Walks as arrays, fitting a phase model on walks, and the two evaluation protocols."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vdga._errors import InputError
+from vdga.gait._config import GaitConfig
+from vdga.gait._evaluate import (
+    PhaseErrors,
+    evaluate_phase,
+    evaluate_strike_timing,
+    strike_prediction_errors,
+    summarize_strike_prediction,
+)
+from vdga.gait._features import FeatureSpec, GroundSeries, build_features
+from vdga.gait._heel_strike import HeelStrikeDetector
+from vdga.gait._labels import PhaseLabels, label_phase
+from vdga.gait._models import BasePhaseRegressor, PhaseModel, phasor_to_phase
+from vdga.gait._tracker import TrackerConfig, track_phase
+
+__all__ = [
+    "GaitWalk",
+    "ProtocolResult",
+    "fit_phase_model",
+    "label_walk",
+    "predict_walk",
+    "run_protocol",
+]
+
+_DEFAULT_CONFIG = GaitConfig()
+
+
+@dataclass
+class GaitWalk:
+    """One recording's gait data as arrays (what ``vdga.io`` reads; no I/O here).
+
+    Attributes
+    ----------
+    name : str
+    stamp_ns : ndarray, shape (N,), int64
+        IMU stamps.
+    gyro_rad_s, accel_m_s2 : ndarray, shape (N, 3)
+        Frame S.
+    quat_xyzw : ndarray, shape (N, 4) or None
+        R_WS.
+    fsr_stamp_ns : ndarray, shape (K,), int64
+    fsr_v : ndarray, shape (K,)
+        Heel FSR voltage, volts.
+    ground : GroundSeries or None
+        Ground estimates on the IMU clock.
+    truth_phase : ndarray, shape (N,) or None
+        Simulator's phase at each IMU stamp.
+    truth_heel_strike_ns : ndarray, shape (M,) or None
+    """
+
+    name: str
+    stamp_ns: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    quat_xyzw: np.ndarray | None
+    fsr_stamp_ns: np.ndarray
+    fsr_v: np.ndarray
+    ground: GroundSeries | None = None
+    truth_phase: np.ndarray | None = None
+    truth_heel_strike_ns: np.ndarray | None = None
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+
+def label_walk(
+    walk: GaitWalk, config: GaitConfig = _DEFAULT_CONFIG
+) -> tuple[HeelStrikeDetector, PhaseLabels]:
+    """Heel strikes from the walk's FSR and phase labels at its IMU stamps."""
+    key = ("labels", config)
+    if key not in walk._cache:
+        det = HeelStrikeDetector(
+            threshold_v=config.fsr_threshold,
+            hysteresis_v=config.fsr_hysteresis_v,
+            refractory_s=config.refractory_s,
+        ).detect(walk.fsr_stamp_ns, walk.fsr_v)
+        labels = label_phase(
+            walk.stamp_ns,
+            det.heel_strikes_ns_,
+            min_stride_s=config.min_stride_s,
+            max_stride_s=config.max_stride_s,
+            max_stride_ratio=config.max_stride_ratio,
+        )
+        walk._cache[key] = (det, labels)
+    return walk._cache[key]
+
+
+def walk_features(walk: GaitWalk, spec: FeatureSpec) -> np.ndarray:
+    """Predictors (N, F) of a walk (cached per spec)."""
+    key = ("X", spec)
+    if key not in walk._cache:
+        X, _ = build_features(
+            walk.stamp_ns,
+            walk.gyro_rad_s,
+            walk.accel_m_s2,
+            quat_xyzw=walk.quat_xyzw,
+            ground=walk.ground,
+            features=spec,
+        )
+        walk._cache[key] = X
+    return walk._cache[key]
+
+
+def _nominal_rate(walks: Sequence[GaitWalk]) -> float:
+    dt = np.concatenate([np.diff(w.stamp_ns) for w in walks]) / 1e9
+    return float(1.0 / np.median(dt))
+
+
+def fit_phase_model(
+    walks: Sequence[GaitWalk],
+    *,
+    features: str | FeatureSpec,
+    regressor: BasePhaseRegressor,
+    config: GaitConfig = _DEFAULT_CONFIG,
+    tracker: TrackerConfig | None = None,
+    rows: Sequence[np.ndarray] | None = None,
+) -> PhaseModel:
+    """Fit a regressor on FSR-labelled walks and wrap it as a :class:`PhaseModel`.
+
+    Parameters
+    ----------
+    walks : sequence of GaitWalk
+    features : str or FeatureSpec
+        Feature set (``imu``, ``imu+ground``, ``imu+orient+ground+lags``...).
+    regressor : BasePhaseRegressor
+        Unfitted estimator (cloned, not modified).
+    tracker : TrackerConfig, optional
+        Phase-locked loop stored with the model.
+    rows : sequence of bool arrays, optional
+        Per walk, the samples allowed for training (default: all labelled ones).
+    """
+    from sklearn.base import clone
+
+    if not walks:
+        raise InputError("no walks to fit on")
+    spec = FeatureSpec.parse(features, rate_hz=round(_nominal_rate(walks), 3))
+    Xs, ys = [], []
+    n_strides = n_excluded = 0
+    for i, w in enumerate(walks):
+        _, labels = label_walk(w, config)
+        X = walk_features(w, spec)
+        m = labels.valid & np.all(np.isfinite(X), axis=1)
+        if rows is not None:
+            m &= rows[i]
+        Xs.append(X[m])
+        ys.append(labels.phase[m])
+        n_strides += int(labels.stride_ok.sum())
+        n_excluded += labels.n_excluded
+    X = np.concatenate(Xs)
+    y = np.concatenate(ys)
+    if X.shape[0] < 10 * X.shape[1]:
+        raise InputError(
+            f"too few labelled samples ({X.shape[0]}) for {X.shape[1]} features: "
+            "need longer walks or detected heel strikes (check --fsr-threshold)"
+        )
+    reg = clone(regressor).fit(X, y)
+    meta = {
+        "walks": [w.name for w in walks],
+        "n_samples": int(X.shape[0]),
+        "n_strides": n_strides,
+        "n_strides_excluded": n_excluded,
+        "regressor_class": type(regressor).__name__,
+    }
+    return PhaseModel.from_regressor(
+        reg, spec, tracker=tracker, fsr_threshold=config.fsr_threshold, meta=meta
+    )
+
+
+def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> dict:
+    """Batch prediction over a whole walk (the same numbers the online estimator gives).
+
+    Returns
+    -------
+    dict
+        ``raw_phase`` (N,), ``phase`` (N,, tracked if the model has a tracker and ``track``),
+        ``cadence_hz`` (N,, NaN without tracker).
+    """
+    X = walk_features(walk, model.features)
+    P = np.full((X.shape[0], 2), np.nan)
+    ok = np.all(np.isfinite(X), axis=1)
+    if ok.any():
+        P[ok] = model.predict_phasor(X[ok])
+    raw = np.full(X.shape[0], np.nan)
+    raw[ok] = phasor_to_phase(P[ok])
+    if track and model.tracker is not None:
+        phase, f = track_phase(walk.stamp_ns, P, model.tracker)
+    else:
+        phase, f = raw, np.full(raw.shape, np.nan)
+    return {"raw_phase": raw, "phase": phase, "cadence_hz": f}
+
+
+@dataclass
+class ProtocolResult:
+    """Errors of one model configuration under one protocol.
+
+    Attributes
+    ----------
+    protocol : str
+    errors : PhaseErrors
+        Of the final estimate (tracked when a tracker is used, else raw).
+    raw_errors : PhaseErrors
+        Of the raw regression.
+    error : ndarray
+        Wrapped errors of the final estimate (cycles) for histograms.
+    strike_prediction : dict
+        Horizon (s) -> next-heel-strike prediction errors (ms); honest protocol with tracker.
+    strike_timing : dict
+        Detected vs true heel strikes (ms), when the walks carry truth.
+    folds : list of dict
+        Per test walk / block errors.
+    """
+
+    protocol: str
+    errors: PhaseErrors
+    raw_errors: PhaseErrors
+    error: np.ndarray
+    strike_prediction: dict = field(default_factory=dict)
+    strike_timing: dict = field(default_factory=dict)
+    folds: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {
+            "protocol": self.protocol,
+            "errors_percent": self.errors.as_percent(),
+            "raw_errors_percent": self.raw_errors.as_percent(),
+            "strike_prediction_ms": {str(k): v for k, v in self.strike_prediction.items()},
+            "strike_timing_ms": self.strike_timing,
+            "folds": self.folds,
+        }
+
+
+def _blocks(n: int, n_blocks: int) -> list[tuple[int, int]]:
+    edges = np.linspace(0, n, n_blocks + 1).astype(int)
+    return list(zip(edges[:-1].tolist(), edges[1:].tolist(), strict=True))
+
+
+def run_protocol(
+    walks: Sequence[GaitWalk],
+    *,
+    protocol: str,
+    fit: Callable[[Sequence[GaitWalk], Sequence[np.ndarray] | None], PhaseModel],
+    config: GaitConfig = _DEFAULT_CONFIG,
+    test_walks: Sequence[GaitWalk] | None = None,
+    random_state: int = 0,
+    n_blocks: int = 5,
+    gap_s: float = 2.0,
+    horizons_s: tuple[float, ...] = (0.1, 0.3, 0.5),
+) -> ProtocolResult:
+    """Evaluate a model configuration under the ``thesis`` or the ``honest`` protocol.
+
+    - ``thesis`` (dissertation 7.2.2): the labelled samples of all walks (and ``test_walks``)
+      pooled; 60% drawn at random for training, 30% of the rest for testing. Neighbouring
+      samples of one stride fall in both sets, so this overstates accuracy.
+    - ``honest``: with ``test_walks``, train on ``walks`` and test on ``test_walks``; else,
+      with several walks, leave one walk out; with one walk, ``n_blocks`` contiguous blocks,
+      each tested by a model trained on the rest minus ``gap_s`` on either side. Test
+      sequences are estimated causally from their start (tracker lock-in included).
+
+    Parameters
+    ----------
+    fit : callable
+        ``fit(walks, rows) -> PhaseModel``; ``rows`` is None or per-walk boolean masks of
+        the samples allowed for training (e.g. ``functools.partial(fit_phase_model, ...)``).
+    """
+    if protocol not in ("thesis", "honest"):
+        raise InputError(f"protocol must be 'thesis' or 'honest', got {protocol!r}")
+    walks = list(walks)
+    tests = list(test_walks or [])
+    timing = {}
+    all_w = walks + tests
+    if all(w.truth_heel_strike_ns is not None for w in all_w):
+        det_all = []
+        for w in all_w:
+            det, _ = label_walk(w, config)
+            r = evaluate_strike_timing(det.heel_strikes_ns_, w.truth_heel_strike_ns)
+            det_all.append(r)
+        errs = [r for r in det_all if r.get("n_matched")]
+        if errs:
+            timing = {
+                "median_abs_ms_per_walk": [r["median_abs_ms"] for r in errs],
+                "median_abs_ms": float(np.median([r["median_abs_ms"] for r in errs])),
+                "n_matched": int(sum(r["n_matched"] for r in errs)),
+                "n_missed": int(sum(r["n_missed"] for r in errs)),
+                "n_false": int(sum(r["n_false"] for r in errs)),
+            }
+    if protocol == "thesis":
+        rng = np.random.default_rng(random_state)
+        masks = []
+        for w in all_w:
+            _, labels = label_walk(w, config)
+            masks.append(labels.valid)
+        n_total = int(sum(m.sum() for m in masks))
+        order = rng.permutation(n_total)
+        n_train = round(0.6 * n_total)
+        n_test = round(0.3 * n_total)
+        is_train = np.zeros(n_total, bool)
+        is_train[order[:n_train]] = True
+        is_test = np.zeros(n_total, bool)
+        is_test[order[n_train : n_train + n_test]] = True
+        rows_train, rows_test, k = [], [], 0
+        for m in masks:
+            idx = np.flatnonzero(m)
+            tr = np.zeros(m.size, bool)
+            te = np.zeros(m.size, bool)
+            tr[idx] = is_train[k : k + idx.size]
+            te[idx] = is_test[k : k + idx.size]
+            k += idx.size
+            rows_train.append(tr)
+            rows_test.append(te)
+        model = fit(all_w, rows_train)
+        y, p = [], []
+        for w, te in zip(all_w, rows_test, strict=True):
+            _, labels = label_walk(w, config)
+            pred = predict_walk(model, w, track=False)
+            y.append(labels.phase[te])
+            p.append(pred["raw_phase"][te])
+        errors, e = evaluate_phase(np.concatenate(y), np.concatenate(p))
+        return ProtocolResult("thesis", errors, errors, e, {}, timing, [])
+    # honest
+    if tests:
+        folds = [(walks, None, w, None) for w in tests]
+    elif len(walks) >= 2:
+        folds = [([v for v in walks if v is not w], None, w, None) for w in walks]
+    else:
+        w = walks[0]
+        folds = []
+        t = (w.stamp_ns - w.stamp_ns[0]) / 1e9
+        for a, b in _blocks(w.stamp_ns.size, n_blocks):
+            ta, tb = t[a], t[b - 1]
+            train = (t < ta - gap_s) | (t > tb + gap_s)
+            folds.append(([w], [train], w, (a, b)))
+    y_all, p_all, r_all, fold_info = [], [], [], []
+    sp_rows: dict[float, list] = {h: [] for h in horizons_s}
+    for train_walks, rows, test_w, block in folds:
+        model = fit(train_walks, rows)
+        _, labels = label_walk(test_w, config)
+        pred = predict_walk(model, test_w)
+        sl = slice(None) if block is None else slice(*block)
+        if block is not None:
+            # Causal from the block's start: re-run the tracker on the block only.
+            sub = GaitWalk(
+                test_w.name, test_w.stamp_ns[sl], test_w.gyro_rad_s[sl], test_w.accel_m_s2[sl],
+                None if test_w.quat_xyzw is None else test_w.quat_xyzw[sl],
+                test_w.fsr_stamp_ns, test_w.fsr_v, test_w.ground,
+            )  # fmt: skip
+            pred = predict_walk(model, sub)
+        yt = labels.phase[sl]
+        y_all.append(yt)
+        p_all.append(pred["phase"])
+        r_all.append(pred["raw_phase"])
+        fe, _ = evaluate_phase(yt, pred["phase"])
+        fold_info.append({"test": test_w.name, "block": block, **fe.as_percent()})
+        if model.tracker is not None:
+            det, _ = label_walk(test_w, config)
+            strikes = det.heel_strikes_ns_
+            if block is not None:
+                ts = test_w.stamp_ns[sl]
+                strikes = strikes[(strikes > ts[0]) & (strikes <= ts[-1])]
+            sp = strike_prediction_errors(
+                test_w.stamp_ns[sl],
+                pred["phase"],
+                pred["cadence_hz"],
+                strikes,
+                horizons_s=horizons_s,
+            )
+            for h, v in sp.items():
+                sp_rows[h].append(v)
+    errors, e = evaluate_phase(np.concatenate(y_all), np.concatenate(p_all))
+    raw_errors, _ = evaluate_phase(np.concatenate(y_all), np.concatenate(r_all))
+    strike_pred = {}
+    if any(len(v) for v in sp_rows.values()):
+        strike_pred = summarize_strike_prediction(
+            {h: np.concatenate(v) for h, v in sp_rows.items()}
+        )
+    return ProtocolResult("honest", errors, raw_errors, e, strike_pred, timing, fold_info)
