@@ -1,9 +1,240 @@
-"""`vdga process` commands."""
+"""`vdga process` and `vdga demo` commands."""
 
 from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
 
 import typer
 
 
+class _Progress:
+    """A one-line progress bar on stderr: frames, frames/s, ETA (only on a terminal)."""
+
+    def __init__(self, label: str, enabled: bool) -> None:
+        self.label = label
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+
+    def __call__(self, done: int, total: int, fps: float) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        frac = min(done / total, 1.0) if total else 1.0
+        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+        eta = (total - done) / fps if fps > 0 and total > done else 0.0
+        sys.stderr.write(
+            f"\r{self.label} [{bar}] {done}/{total} frames  {fps:6.0f} frames/s  ETA {eta:5.1f} s"
+        )
+        sys.stderr.flush()
+
+    def end(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _config(config: Path | None, topics: list[str], fsr_threshold: str | None, no_rrd: bool):
+    """The run's VdgaConfig: the YAML file, then the command-line overrides on top."""
+    import dataclasses
+
+    from vdga.config import load_config
+    from vdga.io import parse_topic_overrides
+
+    cfg = load_config(config)
+    if topics:
+        cfg = cfg.replace(topics=parse_topic_overrides(topics, base=cfg.topics))
+    if fsr_threshold is not None:
+        from vdga.gait import parse_fsr_threshold
+
+        cfg = cfg.replace(
+            gait=dataclasses.replace(cfg.gait, fsr_threshold=parse_fsr_threshold(fsr_threshold))
+        )
+    if no_rrd:
+        cfg = cfg.replace(pipeline=dataclasses.replace(cfg.pipeline, rrd=False))
+    return cfg
+
+
+def _single(
+    rec: Path,
+    out: Path,
+    mount: Path | None,
+    cfg,
+    gait_model: Path | None,
+    as_json: bool,
+    force: bool,
+) -> None:
+    from vdga._errors import InputError
+    from vdga.io import open_recording
+    from vdga.pipeline import RecordingTask, format_summary, process_recording
+    from vdga.pipeline._batch import up_to_date
+    from vdga.records import StreamKind
+
+    task = RecordingTask(rec, out, mount, cfg, gait_model, force)
+    mount_path = task.mount_path()
+    if mount_path is None:
+        with open_recording(rec, topics=cfg.topics) as r:
+            has_depth = r.topics.get(cfg.topics.topic(StreamKind.DEPTH), (None, 0))[1] > 0
+        if has_depth:
+            side = rec.with_name(rec.name.removesuffix(rec.suffix) + ".mount.yaml")
+            raise InputError(
+                f"{rec}: has depth frames but no mount calibration: give --mount M.yaml "
+                f"(or put it beside the recording as {side.name})"
+            )
+    if not force and up_to_date(task) is not None:
+        typer.echo(f"{out}: up to date (use --force to reprocess)", err=True)
+        summary = json.loads((out / "summary.json").read_text())
+    else:
+        bar = _Progress(rec.name, enabled=sys.stderr.isatty() and not as_json)
+        try:
+            res = process_recording(
+                rec, out, mount=mount_path, config=cfg, gait_model=gait_model, progress=bar
+            )
+        finally:
+            bar.end()
+        summary = res.summary
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2, default=str))
+    else:
+        typer.echo(format_summary(summary, out))
+
+
+def _study(inputs: Path, out: Path, mount: Path | None, cfg, gait_model: Path | None, jobs: int,
+           scheduler: str | None, as_json: bool, force: bool) -> None:  # fmt: skip
+    from vdga.pipeline import format_study, process_study
+
+    def on_row(done: int, total: int, row: dict) -> None:
+        if as_json:
+            return
+        extra = f": {row['reason']}" if row.get("reason") else ""
+        fps = (
+            f" {row['frames_per_s']:.0f} frames/s"
+            if isinstance(row.get("frames_per_s"), (int, float))
+            else ""
+        )
+        typer.echo(f"[{done}/{total}] {row['recording']}: {row['status']}{fps}{extra}", err=True)
+
+    res = process_study(
+        inputs, out, mount=mount, config=cfg, gait_model=gait_model, jobs=jobs,
+        scheduler=scheduler, force=force, on_row=on_row,
+    )  # fmt: skip
+    if as_json:
+        rows = [{k: v for k, v in r.items() if k != "traceback"} for r in res.rows]
+        typer.echo(
+            json.dumps({"study_csv": str(res.study_csv), "rows": rows}, indent=2, default=str)
+        )
+    else:
+        typer.echo(format_study(res.rows))
+        typer.echo(f"study table: {res.study_csv}")
+    if res.failed:
+        typer.echo(
+            f"vdga: {len(res.failed)} of {len(res.rows)} recordings failed (see study.csv)",
+            err=True,
+        )
+        raise typer.Exit(1)
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the `vdga` app."""
+
+    @app.command(
+        "process",
+        help=(
+            "Process a recording (or every recording of a folder): ground plane per depth frame, "
+            "gait phase per IMU sample, summary, figures and a Rerun recording.\n\n"
+            "Example: vdga process walk.bag --mount walk.mount.yaml --out out/walk\n\n"
+            "Folder: vdga process study/ --out results/ --jobs 2  (one folder per recording, "
+            "study.csv; recordings already done are skipped)"
+        ),
+    )
+    def process(
+        inputs: Path = typer.Argument(  # noqa: B008
+            ..., help="Recording (.bag, .mcap, ROS2 bag folder) or a folder of recordings."
+        ),
+        out: Path = typer.Option(  # noqa: B008
+            ..., "--out", "-o", help="Output folder (per recording: OUT/<name>/ for a folder)."
+        ),
+        mount: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--mount",
+            "-m",
+            help="Kalibr camchain-imucam.yaml (default: <stem>.mount.yaml beside each recording).",
+        ),
+        gait_model: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--gait-model",
+            help="Phase model from `vdga gait fit` (JSON); without it a model is trained on the walk's first part.",
+        ),
+        config: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--config",
+            "-c",
+            help="YAML configuration (sections topics, ground, gait, pipeline).",
+        ),
+        jobs: int = typer.Option(1, "--jobs", "-j", help="Worker processes for a folder."),
+        scheduler: str | None = typer.Option(
+            None,
+            "--scheduler",
+            help="Dask scheduler address (tcp://host:8786); needs the 'cluster' extra.",
+        ),
+        fsr_threshold: str | None = typer.Option(
+            None, "--fsr-threshold", help="Heel-strike threshold: volts, or 'auto'."
+        ),
+        topic: list[str] = typer.Option(  # noqa: B008
+            [], "--topic", help="Topic remap kind=/name (repeatable), e.g. depth=/camera/depth."
+        ),
+        no_rrd: bool = typer.Option(False, "--no-rrd", help="Do not write recording.rrd."),
+        force: bool = typer.Option(
+            False, "--force", help="Reprocess even when the outputs are up to date."
+        ),
+        as_json: bool = typer.Option(
+            False, "--json", help="Print summary.json (or the study rows) as JSON."
+        ),
+    ) -> None:
+        from vdga._errors import InputError
+        from vdga.pipeline import is_recording
+
+        if not inputs.exists():
+            raise InputError(f"{inputs}: no such file or folder")
+        if mount is not None and not mount.is_file():
+            raise InputError(f"{mount}: no such mount file")
+        if gait_model is not None and not gait_model.is_file():
+            raise InputError(f"{gait_model}: no such model file")
+        cfg = _config(config, topic, fsr_threshold, no_rrd)
+        if is_recording(inputs) and not scheduler:
+            _single(inputs, out, mount, cfg, gait_model, as_json, force)
+        else:
+            _study(inputs, out, mount, cfg, gait_model, jobs, scheduler, as_json, force)
+
+    @app.command(
+        "demo",
+        help=(
+            "Simulate a short hallway walk and process it: the main job on the built-in default.\n\n"
+            "Example: vdga demo --out demo_out"
+        ),
+    )
+    def demo(
+        out: Path = typer.Option(  # noqa: B008
+            Path("demo_out"), "--out", "-o", help="Folder for the recording and the outputs."
+        ),
+        duration_s: float = typer.Option(
+            30.0, "--duration", help="Seconds of walking to simulate."
+        ),
+        seed: int = typer.Option(1, "--seed", help="Random seed of the simulated walk."),
+        no_rrd: bool = typer.Option(False, "--no-rrd", help="Do not write recording.rrd."),
+        as_json: bool = typer.Option(False, "--json", help="Print summary.json as JSON."),
+    ) -> None:
+        from vdga.sim import WalkConfig, simulate_walk
+
+        out.mkdir(parents=True, exist_ok=True)
+        bag = out / "hallway_walk.bag"
+        if not bag.exists():
+            typer.echo(f"demo: simulating {duration_s:.0f} s of hallway walking -> {bag}", err=True)
+            simulate_walk(
+                bag, config=WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
+            )
+        cfg = _config(None, [], None, no_rrd)
+        mount = bag.with_name("hallway_walk.mount.yaml")
+        _single(bag, out / "results", mount, cfg, None, as_json, force=False)

@@ -1,0 +1,68 @@
+"""Settings of a processing run (the ``pipeline`` section of :class:`vdga.config.VdgaConfig`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vdga._errors import ConfigError
+
+__all__ = ["PipelineConfig"]
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """How ``vdga process`` runs (what is computed comes from the other sections).
+
+    Attributes
+    ----------
+    train_fraction : float
+        Without ``--gait-model`` but with an FSR, a phase model is trained on this leading
+        share of the walk's labelled IMU samples and evaluated on the rest (the honest
+        protocol within one walk: contiguous blocks, never a random sample split).
+    train_gap_s : float
+        Seconds left out between the training block and the test block, so that no stride
+        sits in both.
+    min_train_strides : int
+        Fewer labelled strides than this in the training block: no self-trained model.
+    figures : bool
+        Write ``figures/*.png`` (the dissertation's Figures 26-29 for this recording).
+    rrd : bool
+        Write ``recording.rrd`` (``--no-rrd`` turns it off).
+    viz_every_n_frames : int
+        Log the depth image and the cloud of every n-th frame to the ``.rrd`` (plane, pose
+        and series are logged for every frame). 1 logs all; larger keeps the file small on
+        long recordings (a 10-minute walk has 27 000 depth frames of 150 kB each).
+    phase_bins : int
+        Bins of the gait cycle in the across-the-cycle figures (Figures 26-28).
+    gap_factor : float
+        An interval between consecutive messages of a stream longer than ``gap_factor``
+        times the stream's median interval counts as a gap in ``summary.json``.
+    progress_every_s : float
+        Seconds between progress reports (the terminal's progress bar).
+    """
+
+    train_fraction: float = 0.6
+    train_gap_s: float = 2.0
+    min_train_strides: int = 5
+    figures: bool = True
+    rrd: bool = True
+    viz_every_n_frames: int = 1
+    phase_bins: int = 50
+    gap_factor: float = 2.0
+    progress_every_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.train_fraction < 1.0:
+            raise ConfigError(f"train_fraction must lie in (0, 1), got {self.train_fraction}")
+        if self.train_gap_s < 0:
+            raise ConfigError(f"train_gap_s must be >= 0 seconds, got {self.train_gap_s}")
+        if self.min_train_strides < 1:
+            raise ConfigError(f"min_train_strides must be >= 1, got {self.min_train_strides}")
+        if self.viz_every_n_frames < 1:
+            raise ConfigError(f"viz_every_n_frames must be >= 1, got {self.viz_every_n_frames}")
+        if self.phase_bins < 4:
+            raise ConfigError(f"phase_bins must be >= 4, got {self.phase_bins}")
+        if not self.gap_factor > 1.0:
+            raise ConfigError(f"gap_factor must be > 1, got {self.gap_factor}")
+        if not self.progress_every_s > 0:
+            raise ConfigError(f"progress_every_s must be > 0, got {self.progress_every_s}")

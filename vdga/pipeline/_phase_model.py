@@ -1,0 +1,156 @@
+"""Phase estimates of a run: a given model, or one trained on the first part of this walk.
+
+Without ``--gait-model`` (and with phase labels from the FSR) the walk is split in time:
+the first ``train_fraction`` of its labelled IMU samples train a phasor regression, then
+``train_gap_s`` are left out, and the rest tests it. That is the honest protocol within one
+walk (contiguous blocks with a gap; no stride is in both sets), reported for the dissertation's
+two feature sets (X_a: IMU; X_b: IMU + ground, when the recording has depth) beside the
+dissertation's random 60/30 sample split on the same walk, which overstates accuracy.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from vdga._errors import VdgaError
+
+if TYPE_CHECKING:
+    from vdga.pipeline._process import _Run
+
+__all__ = ["estimate_phase"]
+
+
+def _walk(run: _Run, ground):
+    """This recording's gait data as the gait area's GaitWalk."""
+    from vdga.gait import GaitWalk
+
+    imu, fsr = run.imu, run.fsr
+    empty_t, empty_v = np.zeros(0, np.int64), np.zeros(0)
+    return GaitWalk(
+        name=run.recording.name,
+        stamp_ns=imu["t"],
+        gyro_rad_s=imu["gyro"],
+        accel_m_s2=imu["accel"],
+        quat_xyzw=imu["quat"],
+        fsr_stamp_ns=fsr["t"] if fsr is not None else empty_t,
+        fsr_v=fsr["v"] if fsr is not None else empty_v,
+        ground=ground,
+    )
+
+
+def _errors(phase_ref: np.ndarray, phase: np.ndarray, mask: np.ndarray):
+    from vdga.gait import evaluate_phase
+
+    ref = np.where(mask, phase_ref, np.nan)
+    err, e = evaluate_phase(ref, phase)
+    return err.as_percent(), e
+
+
+def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
+    """Phase estimate per IMU row (or None), metrics into ``out["summary"]``."""
+    from vdga.gait import load_model, predict_walk
+
+    summ = out["summary"]
+    phase_ref = out["phase_ref"]
+    labelled = np.isfinite(phase_ref)
+    if run.model_path is not None:
+        model = load_model(run.model_path)
+        spec = model.features
+        if spec.uses_ground and ground is None:
+            run.skip(
+                f"phase estimate: model {run.model_path.name} needs ground features "
+                "and the recording has no ground estimates"
+            )
+            return None
+        phase = predict_walk(model, _walk(run, ground))["phase"]
+        info: dict[str, Any] = {"source": str(run.model_path), "features": spec.name}
+        if labelled.any():
+            try:
+                info["vs_labels_pct"], e = _errors(phase_ref, phase, labelled)
+                out["phase_errors"] = {spec.name: e}
+            except VdgaError as exc:
+                info["vs_labels_pct"] = f"not computed: {exc}"
+        summ["phase_model"] = info
+        return phase
+    if not labelled.any():
+        run.skip("phase estimate: no --gait-model and no phase labels to train one")
+        return None
+    return _self_trained(run, out, ground)
+
+
+def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
+    from functools import partial
+
+    from vdga.gait import FeatureSpec, PhasorRegressor, fit_phase_model, predict_walk, run_protocol
+
+    cfg = run.config
+    pc = cfg.pipeline
+    summ = out["summary"]
+    phase_ref = out["phase_ref"]
+    labels = out["labels"]
+    t = run.imu["t"]
+    labelled = np.isfinite(phase_ref)
+    # Split in time: the first train_fraction of the labelled samples train, a gap, the rest test.
+    tl = t[labelled]
+    t_split = tl[min(int(pc.train_fraction * tl.size), tl.size - 1)]
+    gap_ns = int(pc.train_gap_s * 1e9)
+    train = labelled & (t < t_split)
+    test = labelled & (t >= t_split + gap_ns)
+    strides_train = np.unique(labels.stride_index[train]).size
+    strides_test = np.unique(labels.stride_index[test]).size
+    if strides_train < pc.min_train_strides or strides_test < 1:
+        run.skip(
+            f"self-trained phase model: {strides_train} training / {strides_test} test strides "
+            f"(need >= {pc.min_train_strides} and >= 1)"
+        )
+        return None
+    main_name = cfg.gait.features
+    if FeatureSpec.parse(main_name).uses_ground and ground is None:
+        run.notes.append(
+            f"phase model features {main_name!r} need depth; used 'imu' (no ground estimates)"
+        )
+        main_name = "imu"
+    wanted = ["imu"] + (["imu+ground"] if ground is not None else [])
+    if main_name not in wanted:
+        wanted.append(main_name)
+    walk = _walk(run, ground)
+    report: dict[str, Any] = {
+        "protocol": "honest: the first part of the walk trains, the rest (after a gap) tests",
+        "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2)",
+        "train_until_s": float((t_split - t[0]) / 1e9),
+        "test_from_s": float((t_split + gap_ns - t[0]) / 1e9),
+        "train_strides": int(strides_train),
+        "test_strides": int(strides_test),
+        "train_samples": int(train.sum()),
+        "test_samples": int(test.sum()),
+        "by_features": {},
+    }
+    errors_hist: dict[str, np.ndarray] = {}
+    main_phase = None
+    for name in wanted:
+        fit = partial(fit_phase_model, features=name, regressor=PhasorRegressor(), config=cfg.gait)
+        entry: dict[str, Any] = {}
+        try:
+            model = fit([walk], [train])
+            phase = predict_walk(model, walk)["phase"]
+            entry["honest_pct"], e = _errors(phase_ref, phase, test)
+            errors_hist[name] = e
+        except VdgaError as exc:
+            report["by_features"][name] = f"not computed: {exc}"
+            continue
+        try:
+            # The dissertation's protocol on the same walk (random 60/30 sample split).
+            entry["thesis_pct"] = run_protocol(
+                [walk], protocol="thesis", fit=fit, config=cfg.gait
+            ).errors.as_percent()
+        except VdgaError as exc:
+            entry["thesis_pct"] = f"not computed: {exc}"
+        report["by_features"][name] = entry
+        if name == main_name:
+            main_phase = phase
+    report["phase_column"] = main_name if main_phase is not None else None
+    summ["self_trained_model"] = report
+    out["phase_errors"] = errors_hist
+    return main_phase
