@@ -92,6 +92,13 @@ def _mapped(path: Path, topic: str | None = None) -> Iterator[None]:
         raise
     except _rosbags_errors() as exc:
         raise RecordingError(path, _describe(exc), topic=topic) from exc
+    except MemoryError:
+        # rosbags trusts length fields; garbage in one makes it ask for exabytes.
+        raise RecordingError(
+            path,
+            "recording is corrupt: a record length is implausible (out of memory reading it)",
+            topic=topic,
+        ) from None
 
 
 def sniff_format(path: str | Path) -> str:
@@ -187,7 +194,10 @@ class Recording:
     topics : dict of str to (str, int)
         Every topic in the file: ``{topic: (msgtype, message count)}``.
     camera : PinholeCamera or None
-        Intrinsics of the first camera-info message (None when there is none).
+        Intrinsics of the first camera-info message (None when there is none or it is
+        unusable).
+    camera_error : str or None
+        Why the first camera-info message is unusable (``stream`` raises when it reaches it).
     start_ns, end_ns : int
         Log time of the first and last message, nanoseconds.
     message_count : int
@@ -201,6 +211,7 @@ class Recording:
         self.topics: dict[str, tuple[str, int]] = {}
         self.camera: PinholeCamera | None = None
         self.camera_stamp_ns: int | None = None
+        self.camera_error: str | None = None
         self.start_ns = 0
         self.end_ns = 0
         self.message_count = 0
@@ -322,8 +333,12 @@ class Recording:
         gen = self.messages([topic])
         try:
             for _, _, msg in gen:
-                self.camera = decode_camera_info(msg, self.path, topic)
                 self.camera_stamp_ns = header_ns(msg)
+                try:
+                    self.camera = decode_camera_info(msg, self.path, topic)
+                except RecordingError as exc:
+                    # Reading IMU/FSR must still work; stream() raises when it meets it.
+                    self.camera_error = str(exc)
                 break
         finally:
             gen.close()
