@@ -1,9 +1,157 @@
-"""`vdga calibrate` commands."""
+"""`vdga calibrate` command: camera-IMU mount from a checkerboard recording."""
 
 from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
 
 import typer
 
 
+def _print_summary(s: dict, out: Path) -> None:
+    echo = typer.echo
+    std = s["std"]
+    q = ", ".join(f"{v:.5f}" for v in s["R_cam_imu_xyzw"])
+    rs = ", ".join(f"{v:.3f}" for v in std["rotation_deg"])
+    echo(f"R_cam_imu (xyzw)   [{q}]   1-sigma about C x,y,z: {rs} deg")
+    lever = []
+    for v, sd in zip(s["p_cam_imu_m"], std["lever_arm_m"], strict=True):
+        lever.append("unidentified" if isinstance(v, str) else f"{v * 1e3:.1f}+-{sd * 1e3:.1f}")
+    echo(f"p_cam_imu (mm)     [{', '.join(lever)}]")
+    echo(
+        f"timeshift_cam_imu  {s['timeshift_cam_imu_s'] * 1e3:.2f} ms +- "
+        f"{std['timeshift_s'] * 1e3:.2f} ms   (start from rate correlation: "
+        f"{s['initial']['timeshift_s'] * 1e3:.2f} ms, r = {s['initial']['rate_correlation']:.3f})"
+    )
+    g = ", ".join(f"{v:.4f}" for v in s["gyro_bias_rad_s"])
+    echo(f"gyro bias (rad/s)  [{g}]   fused-orientation lag {s['orientation_lag_s'] * 1e3:.1f} ms")
+    d, r = s["detections"], s["residuals"]
+    echo(
+        f"board in {d['accepted']}/{d['frames']} frames (detected {d['detected']}), "
+        f"reprojection median {d['reprojection_px_median']:.3f} px; "
+        f"intrinsics: {s['camera']['source']}"
+    )
+    line = (
+        f"residuals: gyro MAE {r['gyro_mae_rad_s']:.4f} rad/s, "
+        f"accel MAE {r['accel_mae_m_s2']:.3f} m/s^2"
+    )
+    if "orientation_mae_deg" in r:
+        line += f", orientation MAE {r['orientation_mae_deg']:.2f} deg"
+    echo(line)
+    for w in s["warnings"]:
+        echo(f"warning: {w}")
+    echo(f"wrote {out}")
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the `vdga` app."""
+
+    @app.command("calibrate")
+    def calibrate(
+        rec: Path = typer.Argument(  # noqa: B008
+            ..., help="Calibration recording (intensity images + IMU)."
+        ),
+        target: Path = typer.Option(  # noqa: B008
+            ..., "--target", help="Kalibr checkerboard target YAML."
+        ),
+        out: Path = typer.Option(  # noqa: B008
+            ..., "-o", "--out", help="Output mount: Kalibr camchain-imucam.yaml."
+        ),
+        mount: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--mount",
+            help="Kalibr camchain with intrinsics to use (and a lever-arm prior); default: "
+            "the recording's /cam_info, else calibrateCamera on the views.",
+        ),
+        calibrate_intrinsics: bool = typer.Option(
+            False, "--calibrate-intrinsics", help="Estimate intrinsics with calibrateCamera."
+        ),
+        report: Path | None = typer.Option(  # noqa: B008
+            None, "--report", help="Folder for calibration.json and the Figure 22 PNG."
+        ),
+        json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+        topic: list[str] = typer.Option(  # noqa: B008
+            [], "--topic", metavar="KIND=/NAME", help="Remap a stream, e.g. intensity=/amplitude."
+        ),
+    ) -> None:
+        """Camera-IMU rotation, lever arm and time offset from a checkerboard sequence.
+
+        Detects the board in every intensity frame, fits a smooth camera trajectory, starts
+        from a closed form (rate cross-correlation, gyro/camera rate alignment) and refines
+        the dissertation's model (eqs. 7.3-7.5) jointly. Parameters the motion did not excite
+        are reported as unidentified (the lever arm then stays at its prior) with a warning.
+
+        Example: vdga calibrate calib.bag --target calibration/targets/checkerboard_5x6_30mm.yaml -o mount.yaml --report calib_report
+        """
+        import numpy as np
+
+        from vdga._errors import RecordingError
+        from vdga.calib import CalibrationConfig, calibrate_mount, detect_sequence, write_report
+        from vdga.io import (
+            open_recording,
+            parse_topic_overrides,
+            read_mount,
+            read_target,
+            write_mount,
+        )
+        from vdga.records import StreamKind
+
+        tgt = read_target(target)
+        prior = None
+        camera = None
+        if mount is not None:
+            m_in = read_mount(mount)
+            camera = m_in.camera
+            prior = tuple(m_in.p_cam_imu_m.tolist())
+        tm = parse_topic_overrides(topic)
+        show = sys.stderr.isatty() and not json_out
+        with open_recording(rec, tm) as r:
+            if camera is None and not calibrate_intrinsics:
+                camera = r.camera
+            if calibrate_intrinsics:
+                camera = None
+            if not r.has(StreamKind.IMU):
+                raise RecordingError(
+                    rec, f"no IMU topic {r.topic_map.imu}; a camera-IMU calibration needs it",
+                    topic=r.topic_map.imu,
+                )  # fmt: skip
+            n_int = r.topics.get(r.topic_map.intensity, ("", 0))[1]
+
+            def frames():
+                for f in r.stream({StreamKind.INTENSITY}):
+                    yield f.stamp_ns, f.intensity
+
+            def progress(n: int) -> None:
+                if show and (n % 25 == 0 or n == n_int):
+                    sys.stderr.write(f"\rdetecting board: {n}/{n_int}")
+                    sys.stderr.flush()
+
+            det = detect_sequence(frames(), tgt, progress=progress)
+            if show:
+                sys.stderr.write("\r\033[K")
+            imu = r.read_imu()
+        if len(imu) == 0:
+            raise RecordingError(rec, "the IMU topic has no messages", topic=tm.imu)
+        quat = imu.quat_xyzw
+        # An IMU without fusion publishes a zero (or covariance -1) orientation.
+        if not np.any(np.linalg.norm(quat, axis=1) > 0.5):
+            quat = None
+        res = calibrate_mount(
+            det, imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, quat, tgt,
+            camera=camera, config=CalibrationConfig(), lever_arm_prior_m=prior,
+        )  # fmt: skip
+        mount_out = res.mount
+        if mount is not None:
+            from dataclasses import replace
+
+            mount_out = replace(mount_out, rostopic=m_in.rostopic)
+        write_mount(out, mount_out)
+        summary = res.summary()
+        summary["mount_path"] = str(out)
+        if report is not None:
+            summary["report"] = write_report(summary, res.calibrator.prediction_, report)
+        if json_out:
+            typer.echo(json.dumps(summary, indent=2))
+        else:
+            _print_summary(summary, out)

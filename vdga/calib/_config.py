@@ -1,0 +1,100 @@
+"""Settings of the camera-IMU calibration (dissertation 6.4 values as defaults)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vdga._errors import ConfigError
+
+__all__ = ["CalibrationConfig"]
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    """Settings of checkerboard detection, the camera trajectory and the mount solver.
+
+    Parameters
+    ----------
+    max_reprojection_px : float
+        A detection whose PnP reprojection RMS exceeds this is rejected (pixels).
+    outlier_mad : float
+        A detection whose reprojection RMS exceeds the median by more than this many MADs
+        (scaled to a standard deviation) is rejected too.
+    min_detections : int
+        Fewer accepted board views than this is a :class:`~vdga.CalibrationError`.
+    intrinsics_views : int
+        Views (spread over the sequence) given to ``cv2.calibrateCamera`` when intrinsics
+        must be estimated.
+    max_gap_s : float
+        Camera poses further apart than this split the trajectory into segments; IMU samples
+        in the gaps are not used.
+    min_segment_s : float
+        Shorter segments are dropped (a spline needs a few frames to smooth over).
+    knot_spacing_s : float
+        Knot spacing of the least-squares cubic splines smoothing the camera poses (the
+        dissertation's Savitzky-Golay window spanned 0.2 s).
+    max_timeshift_s : float
+        Search range of the time offset, +/- seconds.
+    weights : tuple of 3 floats or None
+        Weights of the orientation (rad), angular velocity (rad/s) and specific force (m/s^2)
+        residuals, eqs. 7.3-7.5. The dissertation used (0.2, 5.0, 10.0). None (default):
+        each term is divided by its robust residual scale at the closed-form start, so that
+        the weights follow the actual noise (camera-derived acceleration is far noisier
+        than the gyro at low resolution), and the orientation term is further multiplied
+        by ``orientation_weight``.
+    orientation_weight : float
+        Extra factor of the orientation term under automatic weights (the weakest term:
+        the BNO055 fusion lags and freezes).
+    loss, loss_scale : str, float
+        Robust loss of ``scipy.optimize.least_squares`` and its ``f_scale`` (weighted units:
+        with automatic weights, in robust standard deviations).
+    estimate_gyro_bias : bool
+        Estimate a constant gyro bias (frame S).
+    estimate_orientation_lag : bool
+        Estimate the extra delay of the IMU's fused orientation relative to its raw gyro.
+    max_rotation_std_deg : float
+        A rotation axis whose 1-sigma uncertainty exceeds this gets a warning.
+    max_lever_arm_std_m : float
+        A lever-arm component whose 1-sigma uncertainty exceeds this is "unidentified": it is
+        held at its prior (0, or the input mount's) instead of reported.
+    max_timeshift_std_s : float
+        A time offset with larger 1-sigma uncertainty gets a warning.
+    min_rate_ratio : float
+        Warn when the RMS angular rate about one camera axis is below this fraction of the
+        largest axis's (weak excitation).
+    """
+
+    max_reprojection_px: float = 1.0
+    outlier_mad: float = 6.0
+    min_detections: int = 30
+    intrinsics_views: int = 40
+    max_gap_s: float = 0.2
+    min_segment_s: float = 1.0
+    knot_spacing_s: float = 0.15
+    max_timeshift_s: float = 1.0
+    weights: tuple[float, float, float] | None = None
+    orientation_weight: float = 0.2
+    loss: str = "soft_l1"
+    loss_scale: float = 3.0
+    estimate_gyro_bias: bool = True
+    estimate_orientation_lag: bool = True
+    max_rotation_std_deg: float = 0.05
+    max_lever_arm_std_m: float = 0.002
+    max_timeshift_std_s: float = 0.0005
+    min_rate_ratio: float = 0.15
+
+    def __post_init__(self) -> None:
+        if self.max_reprojection_px <= 0 or self.outlier_mad <= 0:
+            raise ConfigError("max_reprojection_px and outlier_mad must be positive")
+        if self.min_detections < 4:
+            raise ConfigError(f"min_detections must be >= 4, got {self.min_detections}")
+        if not (0 < self.knot_spacing_s < self.min_segment_s):
+            raise ConfigError("need 0 < knot_spacing_s < min_segment_s")
+        if self.max_gap_s <= 0 or self.max_timeshift_s <= 0:
+            raise ConfigError("max_gap_s and max_timeshift_s must be positive")
+        if self.weights is not None and (
+            len(self.weights) != 3 or min(self.weights) < 0 or max(self.weights) <= 0
+        ):
+            raise ConfigError(f"weights must be three non-negative numbers, got {self.weights}")
+        if self.loss not in ("linear", "soft_l1", "huber", "cauchy", "arctan"):
+            raise ConfigError(f"unknown loss {self.loss!r}")
