@@ -115,26 +115,29 @@ def _nominal_rate(walks: Sequence[GaitWalk]) -> float:
 
 def fit_phase_model(
     walks: Sequence[GaitWalk],
+    rows: Sequence[np.ndarray] | None = None,
     *,
     features: str | FeatureSpec,
     regressor: BasePhaseRegressor,
     config: GaitConfig = _DEFAULT_CONFIG,
     tracker: TrackerConfig | None = None,
-    rows: Sequence[np.ndarray] | None = None,
 ) -> PhaseModel:
     """Fit a regressor on FSR-labelled walks and wrap it as a :class:`PhaseModel`.
+
+    ``functools.partial(fit_phase_model, features=..., regressor=...)`` is the ``fit``
+    callable :func:`run_protocol` takes.
 
     Parameters
     ----------
     walks : sequence of GaitWalk
+    rows : sequence of bool arrays, optional
+        Per walk, the samples allowed for training (default: all labelled ones).
     features : str or FeatureSpec
         Feature set (``imu``, ``imu+ground``, ``imu+orient+ground+lags``...).
     regressor : BasePhaseRegressor
         Unfitted estimator (cloned, not modified).
     tracker : TrackerConfig, optional
         Phase-locked loop stored with the model.
-    rows : sequence of bool arrays, optional
-        Per walk, the samples allowed for training (default: all labelled ones).
     """
     from sklearn.base import clone
 
