@@ -28,7 +28,7 @@ def _print_report(rep: dict) -> None:
         )
     else:
         echo("  camera: no camera info")
-    rows = [("topic", "type", "stream", "count", "rate Hz", "max gap s", "gap/period")]
+    rows = [("topic", "type", "stream", "count", "Hz median", "Hz mean", "max gap s", "gap/period")]
     for topic, t in rep["topics"].items():
         rows.append(
             (
@@ -36,6 +36,7 @@ def _print_report(rep: dict) -> None:
                 t["type"].replace("/msg/", "/"),
                 t["stream"] or "",
                 str(t["count"]),
+                _fmt(t["nominal_rate_hz"], digits=2),
                 _fmt(t["rate_hz"], digits=2),
                 _fmt(t["largest_gap_s"]),
                 _fmt(t["gap_ratio"], "x", 1),

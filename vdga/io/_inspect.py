@@ -39,7 +39,7 @@ class _TopicStats:
 
 def _stamp_stats(t: np.ndarray, t0_ns: int) -> dict[str, Any]:
     out: dict[str, Any] = {
-        "first_s": None, "last_s": None, "rate_hz": None, "median_period_s": None,
+        "first_s": None, "last_s": None, "rate_hz": None, "nominal_rate_hz": None, "median_period_s": None,
         "largest_gap_s": None, "largest_gap_at_s": None, "gap_ratio": None, "gaps": 0,
         "non_monotonic": 0, "duplicated": 0,
     }  # fmt: skip
@@ -60,6 +60,7 @@ def _stamp_stats(t: np.ndarray, t0_ns: int) -> dict[str, Any]:
         med = float(np.median(pos))
         i = int(np.argmax(dt))
         out["median_period_s"] = med / 1e9
+        out["nominal_rate_hz"] = 1e9 / med
         out["largest_gap_s"] = float(dt[i] / 1e9)
         out["largest_gap_at_s"] = float((t[i] - t0_ns) / 1e9)
         out["gap_ratio"] = float(dt[i] / med)
@@ -84,8 +85,9 @@ def inspect_recording(
     dict
         JSON-ready: ``path``, ``format``, ``start_ns``, ``end_ns``, ``duration_s``,
         ``message_count``, ``camera`` (intrinsics or None), ``streams`` (stream name ->
-        topic, present), ``topics`` (per topic: type, count, rate, stamps, gaps, problem
-        counts) and ``warnings`` (one line each, with counts). Times ``*_s`` are seconds since
+        topic, present), ``topics`` (per topic: type, count, ``rate_hz`` = (count - 1) /
+        stamp span, ``nominal_rate_hz`` = 1 / median period, stamps, gaps, problem counts)
+        and ``warnings`` (one line each, with counts). Times ``*_s`` are seconds since
         the first message's log time; stamped topics use ``header.stamp``, others log time.
 
     Raises
