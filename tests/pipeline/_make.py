@@ -5,7 +5,8 @@ world x while the subject "walks" (no translation: the floor is infinite and lev
 frame's true world normal is (0, 0, 1) and the true height is ``height_m``). The IMU is fixed
 to the camera through a known mount; its orientation is R_WS = R_WC(t_imu - timeshift) R_CS.
 The FSR is loaded (3 V) for the first 35 % of each stride and 0 V otherwise, so heel strikes
-sit exactly at ``t0 + k * stride_s``.
+sit exactly at camera time ``k * stride_s``; FSR and truth strikes are stamped on the IMU clock
+(camera time + timeshift), like the IMU.
 """
 
 from __future__ import annotations
@@ -68,7 +69,21 @@ def depth_image(w: Walk, R: Rotation, cam: PinholeCamera) -> np.ndarray:
     return s.reshape(cam.height, cam.width).astype(np.float32)
 
 
-def write_walk(path: Path, w: Walk = Walk()) -> tuple[Path, Path]:
+def depth_stamps(w: Walk) -> np.ndarray:
+    return np.array([T0_NS + int(round(i * 1e9 / w.fps)) for i in range(int(w.duration_s * w.fps))])
+
+
+def imu_stamps(w: Walk) -> np.ndarray:
+    shift_ns = int(round(w.timeshift_s * 1e9))
+    return np.array(
+        [
+            T0_NS + shift_ns + int(round(i * 1e9 / w.imu_hz))
+            for i in range(int(w.duration_s * w.imu_hz))
+        ]
+    )
+
+
+def write_walk(path: Path, w: Walk = Walk(), topics=None) -> tuple[Path, Path]:
     """Write the recording and its mount (``<stem>.mount.yaml``); returns both paths."""
     from vdga.io import RecordingWriter, write_mount
 
@@ -88,15 +103,18 @@ def write_walk(path: Path, w: Walk = Walk()) -> tuple[Path, Path]:
             events.append((t, 1, "imu", None))
     if w.fsr:
         for i in range(int(w.duration_s * w.fsr_hz)):
-            t = T0_NS + round(i * 1e9 / w.fsr_hz)
+            # FSR log time is on the IMU's clock (as the IMU stamps are).
+            t = T0_NS + shift_ns + round(i * 1e9 / w.fsr_hz)
             events.append((t, 2, "fsr", None))
     if w.truth:
         k = 1
         while k * w.stride_s < w.duration_s:
-            events.append((T0_NS + round(k * w.stride_s * 1e9), 3, "strike", None))
+            events.append((T0_NS + shift_ns + round(k * w.stride_s * 1e9), 3, "strike", None))
             k += 1
     events.sort(key=lambda e: (e[0], e[1]))
-    with RecordingWriter(path) as wr:
+    from vdga.records import TopicMap
+
+    with RecordingWriter(path, topics=topics or TopicMap()) as wr:
         if w.depth:
             wr.write_camera_info(T0_NS, cam)
         for t, _, kind, _ in events:
@@ -123,7 +141,7 @@ def write_walk(path: Path, w: Walk = Walk()) -> tuple[Path, Path]:
                 if w.truth:
                     wr.write_truth_gait_phase(t, ph if tc >= w.stride_s else 0.0)
             elif kind == "fsr":
-                ph = (ts % w.stride_s) / w.stride_s
+                ph = ((ts - w.timeshift_s) % w.stride_s) / w.stride_s
                 wr.write_heel_pressure(t, 3.0 if ph < 0.35 else 0.0)
             elif kind == "strike":
                 wr.write_truth_heel_strike(t)

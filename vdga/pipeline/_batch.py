@@ -307,17 +307,25 @@ def _run_dask(
         futures = {}
         for i, t in enumerate(tasks):
             futures[client.submit(run_task, t, pure=False, key=f"vdga-{i}-{t.recording.name}")] = i
-        for fut in dask_completed(list(futures)):
-            i = futures[fut]
-            if fut.status == "error":
-                row = {c: "" for c in STUDY_COLUMNS}
-                row.update(
-                    recording=str(tasks[i].recording), status="failed",
-                    reason=f"dask task failed: {fut.exception()}", out_dir=str(tasks[i].out_dir),
-                )  # fmt: skip
-                on_row(i, row)
-            else:
-                on_row(i, fut.result())
+        try:
+            for fut in dask_completed(list(futures), loop=client.loop):
+                i = futures[fut]
+                if fut.status == "error":
+                    row = {c: "" for c in STUDY_COLUMNS}
+                    row.update(
+                        recording=str(tasks[i].recording),
+                        status="failed",
+                        reason=f"dask task failed: {fut.exception()}",
+                        out_dir=str(tasks[i].out_dir),
+                    )
+                    on_row(i, row)
+                else:
+                    on_row(i, fut.result())
+        except KeyboardInterrupt:
+            # Tasks already running finish or die with their workers; none is marked done
+            # unless it published its outputs (marker last).
+            client.cancel(list(futures))
+            raise
     finally:
         client.close()
 

@@ -146,9 +146,8 @@ def run_gait(run: _Run) -> dict[str, Any]:
         phase_est = estimate_phase(run, out, _ground_series(run) if run.frames.n else None)
     out["phase_est"] = phase_est
 
-    # gait.csv: t on the camera clock (IMU rows are shifted back by the mount's timeshift).
-    shift = run.shift_ns if summ["rows"] == "imu" else 0
-    t_s = (rows_t - shift - run.t0_ns) / NS_PER_S
+    # gait.csv: t on the camera clock (IMU and FSR stamps are shifted back by the timeshift).
+    t_s = (rows_t - run.shift_ns - run.t0_ns) / NS_PER_S
     est = phase_est if phase_est is not None else np.full(rows_t.shape, np.nan)
     with CsvTable(run.work / "gait.csv", GAIT_COLUMNS) as table:
         table.add_many(

@@ -131,9 +131,13 @@ def process_recording(
         mount_path = Path(mount)
         mount = read_mount(mount_path)
     model_path = Path(gait_model) if gait_model is not None else None
-    marker = run_fingerprint(recording, config, mount_path, model_path)
     if not recording.exists():
         raise RecordingError(recording, "no such file or folder")
+    if model_path is not None:
+        from vdga.gait import load_model
+
+        load_model(model_path)  # a bad model fails now, not after the depth pass
+    marker = run_fingerprint(recording, config, mount_path, model_path)
     folder = OutputFolder(out_dir)
     with folder as work:
         summary = _Run(recording, work, mount, config, model_path, progress).run()
@@ -244,12 +248,16 @@ class _Run:
         return self._write_summary()
 
     def _first_stamp(self) -> int:
-        """Camera-clock time of the earliest IMU/FSR message (depth refines it later)."""
+        """Camera-clock time of the earliest IMU/FSR message (depth refines it later).
+
+        FSR stamps (the bag's log time) are taken to be on the IMU's clock, as the gait area
+        labels IMU samples with them directly.
+        """
         firsts = []
         if self.imu is not None and len(self.imu["t"]):
             firsts.append(int(self.imu["t"][0]) - self.shift_ns)
         if self.fsr is not None and len(self.fsr["t"]):
-            firsts.append(int(self.fsr["t"][0]))
+            firsts.append(int(self.fsr["t"][0]) - self.shift_ns)
         return min(firsts) if firsts else 0
 
     # -- inputs --------------------------------------------------------------------------
@@ -325,25 +333,26 @@ class _Run:
     def _orientations(self, stamps_ns: np.ndarray) -> np.ndarray:
         """R_WC (B, 3, 3) of a batch of depth stamps; NaN where the IMU does not cover it.
 
-        R_WC = R_WS(t_cam + timeshift) R_SC (DESIGN.md "Ground plane output").
+        R_WC = R_WS(t_cam + timeshift) R_SC (DESIGN.md "Ground plane output"), through
+        :func:`vdga.geometry.camera_orientation` (slerp; IMU gaps > 0.1 s are not bridged).
         """
         out = np.full((len(stamps_ns), 3, 3), np.nan)
         if self.imu is None or self.mount is None:
             return out
-        from vdga.geometry import interpolate_orientation
+        from vdga.geometry import camera_orientation
 
         t = self.imu["t"]
         q = stamps_ns + self.shift_ns
-        inside = (q >= t[0]) & (q <= t[-1])
-        if not inside.any():
+        # Slice the IMU series to the batch's window (one sample of margin each side): the
+        # interpolation then costs the same on a 10-minute walk as on a 10-second one.
+        lo = max(int(np.searchsorted(t, q.min(), side="right")) - 2, 0)
+        hi = min(int(np.searchsorted(t, q.max(), side="left")) + 2, len(t))
+        if hi - lo < 2:
             return out
-        # Slice the IMU series to the batch's window: the interpolation then costs the same
-        # on a 10-minute walk as on a 10-second one.
-        lo = max(int(np.searchsorted(t, q[inside].min(), side="right")) - 1, 0)
-        hi = min(int(np.searchsorted(t, q[inside].max(), side="left")) + 1, len(t))
-        hi = max(hi, lo + 2)
-        R_WS = interpolate_orientation(t[lo:hi], self.imu["quat"][lo:hi], q[inside])
-        out[inside] = R_WS.as_matrix() @ self._R_SC
+        R_WC, valid = camera_orientation(t[lo:hi], self.imu["quat"][lo:hi], stamps_ns, self.mount)
+        # Outside the IMU's whole range the slice's clamping would extrapolate: not valid.
+        valid &= (q >= t[0]) & (q <= t[-1])
+        out[valid] = R_WC.as_matrix()[valid]
         return out
 
     def _depth_pass(self, rec, total: int) -> None:
@@ -351,7 +360,6 @@ class _Run:
 
         cfg = self.config
         est = NormalRansacGround(config=cfg.ground, random_state=0)
-        self._R_SC = self.mount.R_imu_cam.as_matrix() if self.mount is not None else None
         if self.mount is None:
             self.skip("world frame: no mount calibration (nx, ny, nz and inclinations empty)")
         elif self.imu is None:

@@ -1,0 +1,145 @@
+"""Folders of recordings: study table, failures, resuming, worker processes, Dask."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import pytest
+
+from tests.pipeline._make import Walk, write_walk
+from vdga import InputError
+from vdga.config import VdgaConfig
+from vdga.pipeline import (
+    STUDY_COLUMNS,
+    PipelineConfig,
+    find_recordings,
+    process_study,
+    read_marker,
+)
+
+CFG = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False, figures=False))
+SHORT = Walk(duration_s=3.0)
+
+
+def _study(path):
+    with open(path, newline="") as f:
+        r = csv.DictReader(f)
+        assert tuple(r.fieldnames) == STUDY_COLUMNS
+        return {row["recording"].rsplit("/", 1)[-1]: row for row in r}
+
+
+@pytest.fixture
+def study_dir(tmp_path):
+    d = tmp_path / "study"
+    (d / "s2").mkdir(parents=True)
+    write_walk(d / "a.bag", SHORT)
+    write_walk(d / "s2" / "b.bag", Walk(duration_s=3.0, pitch_deg=50.0))
+    (d / "broken.bag").write_bytes(b"#ROSBAG V2.0\n" + b"\x00" * 64)
+    (d / "notes.txt").write_text("not a recording")
+    return d
+
+
+def test_find_recordings_walks_the_tree(study_dir, tmp_path):
+    found = [p.relative_to(study_dir).as_posix() for p in find_recordings(study_dir)]
+    assert found == ["a.bag", "broken.bag", "s2/b.bag"]
+    with pytest.raises(InputError, match="no such file"):
+        find_recordings(tmp_path / "nothing")
+    with pytest.raises(InputError, match="not a recording"):
+        find_recordings(study_dir / "notes.txt")
+
+
+def test_a_crash_does_not_stop_the_others_and_a_rerun_resumes(study_dir, tmp_path):
+    out = tmp_path / "results"
+    res = process_study(study_dir, out, config=CFG)
+    rows = _study(out / "study.csv")
+    assert set(rows) == {"a.bag", "b.bag", "broken.bag"}
+    assert rows["a.bag"]["status"] == "done" and rows["b.bag"]["status"] == "done"
+    assert rows["broken.bag"]["status"] == "failed"
+    assert "broken.bag" in rows["broken.bag"]["reason"]
+    assert len(res.failed) == 1
+    # One output folder per recording, mirroring the input tree.
+    assert read_marker(out / "a") is not None and read_marker(out / "s2" / "b") is not None
+    assert read_marker(out / "broken") is None
+    assert int(rows["a.bag"]["depth_frames"]) == 45
+    assert float(rows["b.bag"]["ok_share"]) == 1.0
+
+    # Rerun: finished recordings are skipped, the failed one is tried again.
+    mtime = (out / "a" / "ground.csv").stat().st_mtime_ns
+    process_study(study_dir, out, config=CFG)
+    rows = _study(out / "study.csv")
+    assert rows["a.bag"]["status"] == "up_to_date" and rows["b.bag"]["status"] == "up_to_date"
+    assert rows["a.bag"]["depth_frames"] == "45"  # the row is rebuilt from the summary
+    assert (out / "a" / "ground.csv").stat().st_mtime_ns == mtime
+    assert rows["broken.bag"]["status"] == "failed"
+
+    # Fix the broken recording: only it is processed.
+    (study_dir / "broken.bag").unlink()
+    write_walk(study_dir / "broken.bag", SHORT)
+    process_study(study_dir, out, config=CFG)
+    rows = _study(out / "study.csv")
+    assert rows["broken.bag"]["status"] == "done"
+    assert rows["a.bag"]["status"] == "up_to_date"
+
+    # A changed setting makes every output stale.
+    cfg2 = CFG.replace(pipeline=PipelineConfig(rrd=False, figures=False, phase_bins=10))
+    process_study(study_dir, out, config=cfg2)
+    assert {r["status"] for r in _study(out / "study.csv").values()} == {"done"}
+
+
+def test_changed_input_is_reprocessed(tmp_path):
+    d = tmp_path / "in"
+    d.mkdir()
+    write_walk(d / "a.bag", SHORT)
+    out = tmp_path / "out"
+    process_study(d, out, config=CFG)
+    (d / "a.bag").unlink()
+    write_walk(d / "a.bag", Walk(duration_s=2.0))
+    process_study(d, out, config=CFG)
+    row = _study(out / "study.csv")["a.bag"]
+    assert row["status"] == "done" and row["depth_frames"] == "30"
+
+
+def test_worker_processes_give_the_same_outputs(study_dir, tmp_path):
+    shutil.rmtree(study_dir / "s2")
+    (study_dir / "broken.bag").unlink()
+    write_walk(study_dir / "c.bag", Walk(duration_s=3.0, pitch_deg=45.0))
+    one = process_study(study_dir, tmp_path / "one", config=CFG, jobs=1)
+    two = process_study(study_dir, tmp_path / "two", config=CFG, jobs=2)
+    assert [r["status"] for r in two.rows] == ["done", "done"]
+    for name in ("a", "c"):
+        a = (tmp_path / "one" / name / "ground.csv").read_text().splitlines()
+        b = (tmp_path / "two" / name / "ground.csv").read_text().splitlines()
+        # Same rows except the compute-time column.
+        assert [r.rsplit(",", 1)[0] for r in a] == [r.rsplit(",", 1)[0] for r in b]
+    assert [r["recording"] for r in one.rows] == [r["recording"] for r in two.rows]
+
+
+def test_dask_local_cluster_runs_the_same_tasks(study_dir, tmp_path):
+    distributed = pytest.importorskip(
+        "distributed", reason="Dask distributed not installed (pip install 'vdga[cluster]')"
+    )
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        res = process_study(
+            study_dir, tmp_path / "out", config=CFG, scheduler=cluster.scheduler_address
+        )
+    rows = _study(tmp_path / "out" / "study.csv")
+    assert rows["a.bag"]["status"] == "done" and rows["b.bag"]["status"] == "done"
+    assert rows["broken.bag"]["status"] == "failed"
+    assert len(res.rows) == 3
+    s = json.loads((tmp_path / "out" / "a" / "summary.json").read_text())
+    assert s["counts"]["frames_ok"] == 45
+
+
+def test_unreachable_scheduler_is_one_clear_error(study_dir, tmp_path):
+    pytest.importorskip("distributed", reason="Dask distributed not installed")
+    with pytest.raises(InputError, match="cannot reach the Dask scheduler"):
+        process_study(study_dir, tmp_path / "o", config=CFG, scheduler="tcp://127.0.0.1:1")
+
+
+def test_bad_jobs_is_an_input_error(study_dir, tmp_path):
+    with pytest.raises(InputError, match="--jobs"):
+        process_study(study_dir, tmp_path / "o", jobs=0)

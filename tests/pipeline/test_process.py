@@ -1,0 +1,256 @@
+"""process_recording on recordings of known truth: outputs, contents, partial recordings."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.pipeline._make import T0_NS, Walk, depth_stamps, imu_stamps, write_walk
+from vdga import ConfigError, RecordingError
+from vdga.config import VdgaConfig, load_config
+from vdga.conventions import GAIT_COLUMNS, GROUND_COLUMNS
+from vdga.pipeline import PipelineConfig, process_recording, read_marker
+
+WALK = Walk(duration_s=14.0)
+NO_RRD = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False))
+
+
+def _rows(path: Path) -> tuple[list[str], list[dict]]:
+    with open(path, newline="") as f:
+        r = csv.DictReader(f)
+        return list(r.fieldnames), list(r)
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    root = tmp_path_factory.mktemp("full")
+    rec, mount = write_walk(root / "walk.bag", WALK)
+    out = root / "out"
+    res = process_recording(rec, out, mount=mount)
+    return rec, mount, out, res
+
+
+def test_ground_csv_has_one_exact_row_per_depth_frame(full):
+    _, _, out, _ = full
+    cols, rows = _rows(out / "ground.csv")
+    assert tuple(cols) == GROUND_COLUMNS
+    stamps = np.array([int(r["stamp_ns"]) for r in rows], dtype=np.int64)
+    np.testing.assert_array_equal(stamps, depth_stamps(WALK))  # exact integers, not floats
+    t = np.array([float(r["t"]) for r in rows])
+    np.testing.assert_allclose(t, (stamps - T0_NS) / 1e9, atol=1e-6)  # first message is T0
+    assert {r["status"] for r in rows} == {"ok"}
+    n = np.array([[float(r[k]) for k in ("nx", "ny", "nz")] for r in rows])
+    err = np.degrees(np.arccos(np.clip(n @ [0.0, 0.0, 1.0], -1, 1)))
+    # The camera pitches by +-8 deg; the world normal stays vertical only if the orientation
+    # is interpolated at t_cam + timeshift and composed with the mount correctly.
+    assert np.median(err) < 0.5 and err.max() < 1.5
+    h = np.array([float(r["height"]) for r in rows])
+    assert np.median(np.abs(h - WALK.height_m)) < 0.005
+    for k in ("incl_x_deg", "incl_y_deg"):
+        assert np.max(np.abs([float(r[k]) for r in rows])) < 1.5
+    assert all(int(r["inliers"]) > 0 and float(r["ms"]) > 0 for r in rows)
+
+
+def test_gait_csv_has_one_row_per_imu_sample_with_strikes_and_phase(full):
+    _, _, out, res = full
+    cols, rows = _rows(out / "gait.csv")
+    assert tuple(cols) == GAIT_COLUMNS
+    stamps = np.array([int(r["stamp_ns"]) for r in rows], dtype=np.int64)
+    np.testing.assert_array_equal(stamps, imu_stamps(WALK))
+    t = np.array([float(r["t"]) for r in rows])
+    # Camera clock: IMU stamps shifted back by the mount's timeshift.
+    np.testing.assert_allclose(t, (stamps - T0_NS) / 1e9 - WALK.timeshift_s, atol=1e-6)
+    strike_rows = np.flatnonzero([r["heel_strike"] == "1" for r in rows])
+    true_strikes = T0_NS + int(WALK.timeshift_s * 1e9) + (np.arange(1, 14) * 1e9).astype(np.int64)
+    assert strike_rows.size == true_strikes.size
+    assert np.max(np.abs(stamps[strike_rows] - true_strikes)) <= 10_000_000  # nearest 100 Hz row
+    phase_ref = np.array([float(r["phase_ref"]) if r["phase_ref"] else np.nan for r in rows])
+    assert np.isnan(phase_ref[stamps < true_strikes[0]]).all()  # undefined before the first
+    labelled = np.isfinite(phase_ref)
+    true_phase = (((stamps - T0_NS) / 1e9 - WALK.timeshift_s) % 1.0)[labelled]
+    d = (phase_ref[labelled] - true_phase + 0.5) % 1.0 - 0.5
+    assert np.max(np.abs(d)) < 0.01
+    phase = np.array([float(r["phase"]) if r["phase"] else np.nan for r in rows])
+    assert np.isfinite(phase).sum() > 0.5 * len(rows)
+
+
+def test_summary_reports_counts_truth_metrics_and_the_honest_model(full):
+    _, _, out, res = full
+    s = json.loads((out / "summary.json").read_text())
+    assert s == json.loads(json.dumps(res.summary, default=str))
+    assert s["counts"]["depth"] == len(depth_stamps(WALK))
+    assert s["counts"]["frames_ok"] == len(depth_stamps(WALK))
+    assert s["streams"]["imu"]["rate_hz"] == pytest.approx(100.0, rel=1e-3)
+    assert s["streams"]["depth"]["gaps"] == 0
+    vs = s["ground"]["vs_truth"]
+    assert vs["normal_error_deg"]["median"] < 0.5
+    assert vs["height_error_mm"]["median"] < 5.0
+    g = s["gait"]
+    assert g["heel_strikes"] == 13
+    assert g["heel_strike_timing_vs_truth_ms"]["median_abs_ms"] < 10.0
+    assert g["cadence_strides_per_min"] == pytest.approx(60.0, rel=0.01)
+    m = g["self_trained_model"]
+    assert m["train_until_s"] < m["test_from_s"] - 1.9  # a gap between the blocks
+    for name in ("imu", "imu+ground"):
+        honest = m["by_features"][name]["honest_pct"]
+        assert honest["n"] == m["test_samples"] - honest["n_missing"]
+        assert 0.0 <= honest["rmse"] <= 50.0
+        assert "thesis_pct" in m["by_features"][name]
+    assert s["skipped"] == []
+    assert s["timing"]["frames_per_s"] > 0
+    assert set(s["timing"]["ms_per_frame_by_stage"]) >= {"ground", "viz", "depth_read"}
+
+
+def test_outputs_are_complete_and_say_how_they_were_made(full):
+    rec, mount, out, res = full
+    for name in ("ground.csv", "gait.csv", "summary.json", "recording.rrd", "config.yaml"):
+        assert (out / name).is_file(), name
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert figs == sorted(res.summary["figures"])
+    assert {f[:5] for f in figs} == {"fig26", "fig27", "fig28", "fig29"}
+    assert load_config(out / "config.yaml") == VdgaConfig()
+    marker = read_marker(out)
+    assert marker["input"]["size"] == rec.stat().st_size
+    assert set(marker["outputs"]) >= {"ground.csv", "gait.csv", "summary.json", "recording.rrd"}
+    assert not list(out.glob(".partial-*"))
+
+
+def test_rrd_holds_the_frames_and_series(full):
+    from vdga.viz import Paths, read_rrd_summary
+
+    _, _, out, _ = full
+    rows = read_rrd_summary(out / "recording.rrd").rows
+    n = len(depth_stamps(WALK))
+    assert rows[Paths.DEPTH] == n
+    assert rows[Paths.CAMERA] == n
+    assert rows[Paths.FSR] == int(WALK.duration_s * WALK.fsr_hz)
+    assert rows[Paths.GYRO] == int(WALK.duration_s * WALK.imu_hz)
+    assert rows[Paths.HEIGHT] == n
+
+
+@pytest.mark.parametrize(
+    ("walk", "skipped", "present", "absent"),
+    [
+        (Walk(duration_s=14.0, depth=False), ["ground"], ["gait.csv"], ["ground.csv", "fig28"]),
+        (Walk(duration_s=14.0, fsr=False), ["FSR"], ["ground.csv", "gait.csv"], ["fig26", "fig29"]),
+        (
+            Walk(duration_s=14.0, imu=False),
+            ["IMU", "world frame"],
+            ["ground.csv", "gait.csv"],
+            ["fig27"],
+        ),
+    ],
+    ids=["no-depth", "no-fsr", "no-imu"],
+)
+def test_partial_recordings_yield_what_they_can(tmp_path, walk, skipped, present, absent):
+    rec, mount = write_walk(tmp_path / "w.bag", walk)
+    out = tmp_path / "out"
+    res = process_recording(rec, out, mount=mount, config=NO_RRD)
+    for word in skipped:
+        assert any(word in s for s in res.skipped), (word, res.skipped)
+    made = {p.name for p in out.rglob("*") if p.is_file()}
+    for name in present:
+        assert name in made
+    for name in absent:
+        assert not any(m.startswith(name) for m in made), (name, made)
+    assert read_marker(out) is not None
+    if not walk.imu:
+        _, rows = _rows(out / "gait.csv")
+        assert len(rows) == int(walk.duration_s * walk.fsr_hz)  # one row per FSR sample
+        assert sum(r["heel_strike"] == "1" for r in rows) == 13
+        _, grows = _rows(out / "ground.csv")
+        assert all(r["nx"] == "" and r["status"] == "ok" for r in grows)  # no world frame
+        assert np.median([abs(float(r["height"]) - walk.height_m) for r in grows]) < 0.005
+    if not walk.fsr:
+        _, rows = _rows(out / "gait.csv")
+        assert all(r["phase_ref"] == "" and r["phase"] == "" for r in rows)
+    if not walk.depth:
+        s = res.summary
+        by = s["gait"]["self_trained_model"]["by_features"]
+        assert set(by) == {"imu"}  # IMU-only model when there is no ground
+
+
+def test_topic_remap_through_the_config(tmp_path):
+    from vdga.records import TopicMap
+
+    rec, mount = write_walk(
+        tmp_path / "w.bag", Walk(duration_s=3.0), topics=TopicMap(depth="/cam/depth")
+    )
+    res = process_recording(rec, tmp_path / "a", mount=mount, config=NO_RRD)
+    assert any("no depth frames on /depth" in s for s in res.skipped)
+    cfg = NO_RRD.replace(topics=TopicMap(depth="/cam/depth"))
+    res = process_recording(rec, tmp_path / "b", mount=mount, config=cfg)
+    assert res.summary["counts"]["frames_ok"] == 45
+
+
+def test_gait_model_from_file_is_applied(tmp_path, full):
+    from vdga.gait import GaitWalk, PhasorRegressor, fit_phase_model, save_model
+    from vdga.io import open_recording
+
+    rec, mount, _, _ = full
+    with open_recording(rec) as r:
+        imu = r.read_imu()
+        t, v = r.read_heel_pressure()
+    walk = GaitWalk("w", imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, imu.quat_xyzw, t, v)
+    model = fit_phase_model([walk], features="imu", regressor=PhasorRegressor())
+    path = save_model(tmp_path / "model.json", model)
+    res = process_recording(rec, tmp_path / "out", mount=mount, config=NO_RRD, gait_model=path)
+    pm = res.summary["gait"]["phase_model"]
+    assert pm["features"] == "imu"
+    assert pm["vs_labels_pct"]["rmse"] < 25.0  # in-sample on a clean periodic walk
+    assert "self_trained_model" not in res.summary["gait"]
+
+
+def test_unreadable_inputs_raise_vdga_errors(tmp_path):
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(b"not a bag at all" * 10)
+    with pytest.raises(RecordingError):
+        process_recording(bad, tmp_path / "out")
+    assert read_marker(tmp_path / "out") is None
+    with pytest.raises(RecordingError, match="no such file"):
+        process_recording(tmp_path / "missing.bag", tmp_path / "out2")
+    with pytest.raises(ConfigError):
+        process_recording(bad, tmp_path / "out3", gait_model=tmp_path / "nomodel.json", mount=None)
+
+
+def test_interrupt_leaves_nothing_a_rerun_takes_as_done(tmp_path, monkeypatch):
+    import dataclasses
+
+    from vdga.ground import NormalRansacGround
+    from vdga.pipeline._batch import RecordingTask, up_to_date
+
+    rec, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=4.0))
+    out = tmp_path / "out"
+    process_recording(rec, out, mount=mount, config=NO_RRD)
+    old = read_marker(out)
+    new_cfg = NO_RRD.replace(pipeline=dataclasses.replace(NO_RRD.pipeline, phase_bins=20))
+    calls = {"n": 0}
+    real = NormalRansacGround.estimate
+
+    def interrupted(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 30:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(NormalRansacGround, "estimate", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        process_recording(rec, out, mount=mount, config=new_cfg)
+    monkeypatch.undo()
+    assert not list(out.glob(".partial-*"))
+    assert read_marker(out) == old  # the old, consistent outputs stay as they were
+    task = RecordingTask(rec, out, mount, new_cfg)
+    assert up_to_date(task) is None  # ...but they are not this config's outputs
+    # A fresh folder interrupted half-way has no marker and no outputs.
+    calls["n"] = 0
+    monkeypatch.setattr(NormalRansacGround, "estimate", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        process_recording(rec, tmp_path / "fresh", mount=mount, config=new_cfg)
+    monkeypatch.undo()
+    assert [p.name for p in (tmp_path / "fresh").iterdir()] == []
+    process_recording(rec, out, mount=mount, config=new_cfg)
+    assert up_to_date(task) is not None
