@@ -77,8 +77,8 @@ def decode_depth(msg: Any, path: object, topic: str, stamp_ns: int) -> np.ndarra
         )
     raw = _pixels(msg, spec[0], path, topic, stamp_ns)
     if spec[1] is not None:
-        out = raw.astype(np.float32)
-        out /= np.float32(spec[1])
+        # One pass for cast + scale (float32 division: exact inverse of the writer's rounding).
+        out = np.true_divide(raw, np.float32(spec[1]), dtype=np.float32)
         out[raw == 0] = np.nan
     else:
         out = raw.astype(np.float32)  # copy (the message buffer is read-only), native order
