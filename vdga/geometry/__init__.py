@@ -1,6 +1,13 @@
 """Frames, camera model, mount calibration (plain data; no I/O)."""
 
 from vdga.geometry._camera import PinholeCamera
+from vdga.geometry._interp import camera_orientation, interpolate_orientation
 from vdga.geometry._mount import CheckerboardTarget, MountCalibration
 
-__all__ = ["CheckerboardTarget", "MountCalibration", "PinholeCamera"]
+__all__ = [
+    "CheckerboardTarget",
+    "MountCalibration",
+    "PinholeCamera",
+    "camera_orientation",
+    "interpolate_orientation",
+]

@@ -1,1 +1,21 @@
-"""vdga.ground"""
+"""Ground plane from depth: crop, voxel grid, normals, normal-constrained RANSAC (ch. 7.2.1).
+
+Example
+-------
+>>> from vdga.ground import NormalRansacGround
+>>> est = NormalRansacGround(random_state=0).estimate(depth_m, camera, gravity_c=g_c)  # doctest: +SKIP
+>>> est.plane_.status, est.plane_.normal_c, est.plane_.height_m  # doctest: +SKIP
+"""
+
+from vdga.ground._config import GroundConfig
+from vdga.ground._estimator import GroundEstimator, NormalRansacGround
+from vdga.ground._plane import PlaneEstimate, inclinations_deg, plane_to_world
+
+__all__ = [
+    "GroundConfig",
+    "GroundEstimator",
+    "NormalRansacGround",
+    "PlaneEstimate",
+    "inclinations_deg",
+    "plane_to_world",
+]

@@ -1,0 +1,272 @@
+"""Depth image -> cropped points -> voxel centroids -> normals, vectorised.
+
+Speed notes (measured on the 2-core target machine, numpy 2.4): element-wise operations on
+1-D arrays of ~10k values cost ~2 us, ``np.bincount`` ~10 us, while reductions over the short
+axis of an (N, 3) array and fancy row indexing of 2-D arrays cost 100-200 us. So coordinates
+are kept as separate contiguous 1-D arrays, voxels are found with a dense linear key on a
+grid fixed by the camera's field of view and the crop (``bincount`` + a look-up table, no
+sort), and neighbourhood sums use ``np.take`` on flat look-up tables.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vdga.geometry import PinholeCamera
+from vdga.ground._config import GroundConfig
+
+__all__ = ["VoxelCloud", "VoxelGrid", "auto_stride", "smallest_eigvec_sym3"]
+
+# The 27 offsets of a 3 x 3 x 3 block, as (dx, dy, dz).
+_OFFSETS27 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(
+    -1, 3
+)
+
+
+# Row pairs and cyclic component orders of the cross products in smallest_eigvec_sym3.
+_PAIR0 = np.array([0, 0, 1])
+_PAIR1 = np.array([1, 2, 2])
+_CYC1 = np.array([1, 2, 0])
+_CYC2 = np.array([2, 0, 1])
+
+
+def auto_stride(camera: PinholeCamera, config: GroundConfig) -> int:
+    """Pixel stride leaving ``config.samples_per_voxel`` pixels across a voxel at ``crop_m``.
+
+    A pixel's footprint at z-depth ``crop_m`` is ``crop_m / f`` (f the larger focal length);
+    voxel centroids barely change while a voxel still holds several pixels per side.
+    """
+    if config.pixel_stride > 0:
+        return config.pixel_stride
+    footprint = config.crop_m / max(camera.fx, camera.fy)
+    return max(1, math.floor(config.voxel_m / (config.samples_per_voxel * footprint)))
+
+
+class VoxelGrid:
+    """The fixed voxel grid of one camera, crop, voxel size and stride (built once, cached).
+
+    Parameters
+    ----------
+    camera : PinholeCamera
+        Intrinsics; its cached undistorted rays are subsampled by ``stride``.
+    config : GroundConfig
+        Crop, voxel and normal-neighbourhood sizes.
+    stride : int
+        Pixel stride.
+    """
+
+    def __init__(self, camera: PinholeCamera, config: GroundConfig, stride: int) -> None:
+        rays = camera.rays
+        self.camera = camera
+        self.stride = stride
+        self.rx = np.ascontiguousarray(rays[::stride, ::stride, 0])
+        self.ry = np.ascontiguousarray(rays[::stride, ::stride, 1])
+        v = config.voxel_m
+        self.inv_voxel = 1.0 / v
+        crop = config.crop_m
+        # Points with 0 < z <= crop lie inside z * [min ray, max ray]; the grid covers that box.
+        lo = np.array([min(0.0, self.rx.min()) * crop, min(0.0, self.ry.min()) * crop, 0.0])
+        hi = np.array([max(0.0, self.rx.max()) * crop, max(0.0, self.ry.max()) * crop, crop])
+        self.origin = np.floor(lo * self.inv_voxel) - 1.0  # in voxel units
+        self.dims = (np.floor(hi * self.inv_voxel) - self.origin + 2).astype(np.int64)
+        self.size = int(np.prod(self.dims))
+        # Normal neighbourhood: 3x3x3 block of cells of f voxels (see GroundConfig).
+        self.f = max(1, round(config.normal_radius_m / (1.5 * v)))
+        self.cdims = self.dims // self.f + 3
+        self.csize = int(np.prod(self.cdims))
+        o = _OFFSETS27
+        self.coffsets = (o[:, 0] + self.cdims[0] * (o[:, 1] + self.cdims[1] * o[:, 2])).astype(
+            np.int64
+        )
+        self.voffsets = (o[:, 0] + self.dims[0] * (o[:, 1] + self.dims[1] * o[:, 2])).astype(
+            np.int64
+        )
+
+
+@dataclass
+class VoxelCloud:
+    """Voxel-downsampled cloud of one frame (arrays in frame C, metres).
+
+    Attributes
+    ----------
+    n_points : int
+        Back-projected points inside the crop (after the pixel stride).
+    keys : ndarray, shape (M,), int64
+        Linear voxel keys (sorted).
+    counts : ndarray, shape (M,), float64
+        Points per voxel.
+    centroids : ndarray, shape (M, 3), float64
+        Voxel centroids.
+    normals : ndarray, shape (M, 3), float64
+        Unit normals (sign arbitrary), from the voxel's neighbourhood.
+    curvature : ndarray, shape (M,), float64
+        Surface variation ``lambda_min / (sum of eigenvalues)`` of that neighbourhood.
+    """
+
+    n_points: int
+    keys: np.ndarray
+    counts: np.ndarray
+    centroids: np.ndarray
+    normals: np.ndarray
+    curvature: np.ndarray
+
+
+def smallest_eigvec_sym3(a00, a01, a02, a11, a12, a22):
+    """Smallest eigenvalue and its unit eigenvector of many symmetric 3x3 matrices.
+
+    Closed form (trigonometric solution of the characteristic cubic, then the largest cross
+    product of two rows of ``A - lambda I``). ``np.linalg.eigh`` on a stack of (M, 3, 3)
+    matrices costs ~0.7 ms for M = 1000 here (one LAPACK call per matrix); this is ~10x
+    faster and accurate to ~1e-7 rad for the well-separated smallest eigenvalue of a plane.
+
+    Parameters
+    ----------
+    a00, a01, a02, a11, a12, a22 : ndarray, shape (M,)
+        Upper triangle of the matrices.
+
+    Returns
+    -------
+    lam : ndarray, shape (M,)
+        Smallest eigenvalue.
+    vec : ndarray, shape (M, 3)
+        Unit eigenvector (NaN where the matrix is degenerate, e.g. all zero).
+    """
+    q = (a00 + a11 + a22) * (1.0 / 3.0)
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) * (1.0 / 6.0))
+    det = (
+        b00 * (b11 * b22 - a12 * a12)
+        - a01 * (a01 * b22 - a12 * a02)
+        + a02 * (a01 * a12 - b11 * a02)
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = det / (2.0 * p * p * p)
+    np.clip(r, -1.0, 1.0, out=r)
+    r[~(p > 0)] = 0.0  # isotropic or zero matrix (and NaN): any vector; NaN handled below
+    lam = q + 2.0 * p * np.cos(np.arccos(r) * (1.0 / 3.0) + 2.0 * np.pi / 3.0)
+    # Rows of A - lam I (rows, components, K); the eigenvector is orthogonal to all of them,
+    # so take the longest of the three pairwise cross products.
+    R = np.array([[a00 - lam, a01, a02], [a01, a11 - lam, a12], [a02, a12, a22 - lam]])
+    U = R[_PAIR0]
+    V = R[_PAIR1]
+    C = U[:, _CYC1] * V[:, _CYC2] - U[:, _CYC2] * V[:, _CYC1]
+    nn = np.einsum("pck,pck->pk", C, C)
+    best = nn.argmax(axis=0)
+    ar = np.arange(a00.size)
+    vec = C[best, :, ar]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vec /= np.sqrt(nn[best, ar])[:, None]
+    return lam, vec
+
+
+def voxelize(depth: np.ndarray, scale: float, grid: VoxelGrid, config: GroundConfig) -> VoxelCloud:
+    """Crop, back-project, voxelise and estimate normals for one (already validated) frame.
+
+    Parameters
+    ----------
+    depth : ndarray, shape (H, W)
+        Z-depth, float (metres) or integer (units of ``1 / scale`` metres).
+    scale : float
+        Metres per depth unit (1.0 for float input).
+    grid : VoxelGrid
+        Grid of this camera and stride.
+    config : GroundConfig
+        Crop, voxel and neighbourhood settings.
+    """
+    s = grid.stride
+    zs = depth[::s, ::s]
+    lo = config.min_depth_m / scale
+    hi = config.crop_m / scale
+    mask = (zs > lo) & (zs <= hi)  # NaN and inf fail both comparisons' conjunction
+    z = zs[mask].astype(np.float64)
+    if scale != 1.0:
+        z *= scale
+    n = z.size
+    if n == 0:
+        e = np.empty(0)
+        return VoxelCloud(0, e.astype(np.int64), e, e.reshape(0, 3), e.reshape(0, 3), e)
+    x = grid.rx[mask] * z
+    y = grid.ry[mask] * z
+    iv = grid.inv_voxel
+    ox, oy, oz = grid.origin
+    nx, ny, _ = grid.dims
+    ix = (x * iv - ox).astype(np.int64)
+    iy = (y * iv - oy).astype(np.int64)
+    iz = (z * iv - oz).astype(np.int64)
+    key = ix + nx * (iy + ny * iz)
+    counts_all = np.bincount(key, minlength=grid.size)
+    keys = np.flatnonzero(counts_all > 0)  # ~4x faster than on the ints
+    m = keys.size
+    lut = np.empty(grid.size, dtype=np.int64)
+    lut[keys] = np.arange(m)
+    inv = lut[key]
+    counts = counts_all[keys].astype(np.float64)
+    cx = np.bincount(inv, x, m) / counts
+    cy = np.bincount(inv, y, m) / counts
+    cz = np.bincount(inv, z, m) / counts
+    normals, curvature = _normals(keys, cx, cy, cz, grid)
+    return VoxelCloud(n, keys, counts, np.stack([cx, cy, cz], 1), normals, curvature)
+
+
+def _normals(keys, cx, cy, cz, grid: VoxelGrid):
+    """Normals of voxel centroids from the 3x3x3 block of cells around each voxel's cell."""
+    m = keys.size
+    nx, ny, _ = grid.dims
+    f = grid.f
+    kx = keys % nx
+    kyz = keys // nx
+    ky = kyz % ny
+    kz = kyz // ny
+    cnx, cny, _ = grid.cdims
+    ckey = (kx // f + 1) + cnx * ((ky // f + 1) + cny * (kz // f + 1))
+    # Centre the coordinates (float64 sums of products then stay exact to ~1e-12 m^2).
+    mx, my, mz = cx.mean(), cy.mean(), cz.mean()
+    px, py, pz = cx - mx, cy - my, cz - mz
+    if f == 1:
+        # Cells are voxels: each voxel is its own cell (keys are unique, so ckey is too).
+        cell_keys, vcell = ckey, None
+        mom = np.stack(
+            [np.ones(m), px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz]
+        )
+    else:
+        ccount = np.bincount(ckey, minlength=grid.csize)
+        cell_keys = np.flatnonzero(ccount > 0)
+        clut = np.empty(grid.csize, dtype=np.int64)
+        clut[cell_keys] = np.arange(cell_keys.size)
+        vcell = clut[ckey]
+        k = cell_keys.size
+        w = (px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz)
+        mom = np.stack(
+            [ccount[cell_keys].astype(np.float64)] + [np.bincount(vcell, a, k) for a in w]
+        )
+    k = cell_keys.size
+    # Neighbourhood sums: gather the 27 neighbour cells through a dense look-up table whose
+    # empty entries point at an all-zero column.
+    lut = np.full(grid.csize, k, dtype=np.int64)
+    lut[cell_keys] = np.arange(k)
+    nb = lut[cell_keys[None, :] + grid.coffsets[:, None]]  # (27, K)
+    ext = np.concatenate([mom, np.zeros((10, 1))], axis=1)
+    s = np.take(ext, nb, axis=1).sum(axis=1)  # (10, K)
+    cnt = s[0]
+    ex, ey, ez = s[1] / cnt, s[2] / cnt, s[3] / cnt
+    a00 = s[4] / cnt - ex * ex
+    a01 = s[5] / cnt - ex * ey
+    a02 = s[6] / cnt - ex * ez
+    a11 = s[7] / cnt - ey * ey
+    a12 = s[8] / cnt - ey * ez
+    a22 = s[9] / cnt - ez * ez
+    lam, vec = smallest_eigvec_sym3(a00, a01, a02, a11, a12, a22)
+    tr = a00 + a11 + a22
+    with np.errstate(divide="ignore", invalid="ignore"):
+        curv = np.where(tr > 0, lam / tr, 1.0)
+    # Fewer than 3 neighbours: no normal.
+    bad = (cnt < 3) | ~np.isfinite(vec[:, 0])
+    vec[bad] = np.nan
+    curv[bad] = 1.0
+    if vcell is None:
+        return vec, curv
+    return vec[vcell], curv[vcell]
