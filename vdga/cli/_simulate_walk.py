@@ -2,8 +2,106 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
 import typer
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the given Typer app."""
+    """Add this module's commands to the given Typer app (the `simulate` sub-app)."""
+
+    @app.command("walk")
+    def walk(
+        out: Path = typer.Option(  # noqa: B008
+            ...,
+            "-o",
+            "--out",
+            help="Output recording (.bag, .mcap or a ROS2 folder); must not exist.",
+        ),
+        terrain: str | None = typer.Option(
+            None,
+            "--terrain",
+            help="level | ramp:<deg> | stairs | clutter | hallway (default: level).",
+        ),
+        duration: float | None = typer.Option(
+            None, "--duration", help="Seconds (default 60; hallway: one lap each way)."
+        ),
+        seed: int | None = typer.Option(
+            None, "--seed", help="Seed of every random choice (default 1)."
+        ),
+        cadence_hz: float | None = typer.Option(
+            None, "--cadence-hz", help="Mean stride frequency, gait cycles/s (default 1.02)."
+        ),
+        cadence_sd: float | None = typer.Option(
+            None, "--cadence-sd", help="SD of the smoothly varying stride frequency (default 0.11)."
+        ),
+        config: Path | None = typer.Option(  # noqa: B008
+            None, "--config", help="YAML file of WalkConfig fields (options above override it)."
+        ),
+        json_out: bool = typer.Option(
+            False, "--json", help="Print what was written as one JSON object."
+        ),
+    ) -> None:
+        """Simulate a walk of the shank-worn unit with ground truth (same bag format as the device).
+
+        Writes /depth (224x171, 45 fps ToF with noise), /intensity, /cam_info, /imu (100 Hz),
+        /heel_pressure (FSR volts), the /truth/... topics, and the true mount beside the
+        recording as <stem>.mount.yaml (Kalibr camchain-imucam). Deterministic by seed.
+
+        Example: vdga simulate walk -o walk.bag --terrain ramp:6 --duration 30 --seed 2
+        """
+        from vdga._errors import InputError
+        from vdga.sim import WalkConfig, simulate_walk
+
+        cfg = WalkConfig.from_yaml(config) if config is not None else WalkConfig()
+        top: dict = {}
+        if terrain is not None:
+            top["terrain"] = terrain
+            if terrain == "hallway" and duration is None:
+                top["duration_s"] = None
+        if duration is not None:
+            top["duration_s"] = duration
+        if seed is not None:
+            top["seed"] = seed
+        gait: dict = {}
+        if cadence_hz is not None:
+            gait["cadence_hz"] = cadence_hz
+        if cadence_sd is not None:
+            gait["cadence_sd_hz"] = cadence_sd
+        if gait:
+            top["gait"] = dataclasses.replace(cfg.gait, **gait)
+        cfg = cfg.replace(**top)
+        if out.exists():
+            raise InputError(f"{out} exists; choose a new output path")
+        show = sys.stderr.isatty() and not json_out
+
+        def progress(done: int, total: int) -> None:
+            if show:
+                bar = "#" * int(30 * done / total)
+                sys.stderr.write(f"\rsimulating [{bar:<30}] {done}/{total} windows")
+                sys.stderr.flush()
+
+        res = simulate_walk(out, cfg, progress=progress)
+        if show:
+            sys.stderr.write("\r\033[K")
+        info = {
+            "path": str(res.path),
+            "mount_path": str(res.mount_path),
+            "terrain": cfg.terrain,
+            "seed": cfg.seed,
+            "duration_s": res.duration_s,
+            "depth_frames": res.n_depth,
+            "imu_samples": res.n_imu,
+            "heel_strikes": res.n_heel_strikes,
+            "timeshift_cam_imu_s": res.mount.timeshift_cam_imu_s,
+        }
+        if json_out:
+            typer.echo(json.dumps(info))
+        else:
+            typer.echo(
+                f"wrote {res.path} ({res.duration_s:.1f} s, {res.n_depth} depth frames, "
+                f"{res.n_imu} IMU samples, {res.n_heel_strikes} heel strikes) and {res.mount_path}"
+            )

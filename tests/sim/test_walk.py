@@ -1,0 +1,281 @@
+"""The walk: FSR against true heel strikes, kinematics without foot sliding, truth topics,
+mount file, determinism, configuration and CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from vdga._errors import ConfigError
+from vdga.sim import WalkConfig, WalkSimulator, mount_calibration, parse_terrain
+
+
+# -- recording (shared session fixture) ----------------------------------------------------------
+def res_fsr_clean(res, hs_ns):
+    """Seconds from each true heel strike to the noise-free voltage crossing 2.1 V."""
+    sim = WalkSimulator(res.config)
+    kin = sim.kinematics
+    t_hs = (hs_ns - res.config.start_time_ns) / 1e9
+    out = []
+    for t0 in t_hs:
+        t = t0 + np.arange(0, 0.02, 1e-4)
+        v = sim.fsr_model.clean_voltage(t, kin.t_hs, kin.stride_index(t))
+        out.append(t[np.argmax(v > 2.1)] - t0)
+    return np.array(out)
+
+
+def test_fsr_crossings_match_true_heel_strikes(sim_walk_level):
+    from vdga.io import open_recording
+
+    path, res = sim_walk_level
+    with open_recording(path) as rec:
+        t_ns, v = rec.read_heel_pressure()
+        truth = rec.read_truth()
+    hs = truth.heel_strike_ns
+    assert len(hs) == res.n_heel_strikes >= 4
+    up = np.flatnonzero((v[1:] > 2.1) & (v[:-1] <= 2.1)) + 1
+    assert len(up) == len(hs)
+    lag_ms = (t_ns[up] - hs) / 1e6
+    # Above 2.1 V within a few ms of contact, so at the first or second 100 Hz sample.
+    assert np.all((lag_ms >= 0) & (lag_ms <= 10.0 + 5.0)), lag_ms
+    clean = res_fsr_clean(res, hs)
+    assert np.all(clean < 0.005), clean
+    # 0 V unloaded (early swing), ~3.2 V loaded, 12-bit steps of 3.3 V.
+    phase = truth.gait_phase.values
+    assert np.median(v[(phase > 0.1) & (phase < 0.3)]) == pytest.approx(3.2, abs=0.15)
+    assert np.median(v[(phase > 0.5) & (phase < 0.75)]) < 0.05
+    steps = np.unique(np.round(v / (3.3 / 4095), 6))
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)
+
+
+def test_truth_topics_and_mount_file(sim_walk_level):
+    from vdga.io import open_recording, read_mount
+
+    path, res = sim_walk_level
+    mount = read_mount(res.mount_path)
+    np.testing.assert_allclose(mount.T_cam_imu, res.mount.T_cam_imu, atol=1e-9)
+    assert mount.timeshift_cam_imu_s == pytest.approx(0.0349)
+    with open_recording(path) as rec:
+        truth = rec.read_truth()
+        imu = rec.read_imu()
+        cam = rec.camera
+    assert (cam.width, cam.height) == (224, 171)
+    n_depth = len(truth.camera_pose.stamp_ns)
+    assert n_depth == res.n_depth == pytest.approx(5.0 * 45, abs=1)
+    assert len(imu.stamp_ns) == res.n_imu == 500
+    np.testing.assert_array_equal(truth.imu_pose.stamp_ns, imu.stamp_ns)
+    # Level floor: the true plane is z = 0 and it is visible within 1 m most of the cycle.
+    np.testing.assert_allclose(
+        truth.ground_plane.values, np.tile([0, 0, 1, 0], (n_depth, 1)), atol=1e-12
+    )
+    assert truth.ground_visible.values.mean() > 0.8
+    # Camera looks at the floor: its optical axis points below the horizon all the time.
+    z_axis = truth.camera_pose.values[:, :3, 2]
+    assert np.all(z_axis[:, 2] < 0.0)
+    # Phase: 0 at each true heel strike, increasing in between.
+    ph = truth.gait_phase.values
+    assert np.all((ph >= 0) & (ph < 1))
+
+
+def test_camera_and_imu_truth_agree_with_the_mount():
+    sim = WalkSimulator(WalkConfig(duration_s=2.0, seed=4))
+    t = np.linspace(0.2, 1.8, 37)
+    T_wc, _ = sim.camera_and_foot_pose(t)
+    R_ws, p_ws = sim.imu_pose(t)
+    T_cs = np.linalg.inv(T_wc) @ np.concatenate(
+        [
+            np.concatenate([R_ws.as_matrix(), p_ws[:, :, None]], axis=2),
+            np.tile([[[0, 0, 0, 1]]], (len(t), 1, 1)),
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(T_cs, np.tile(sim.mount.T_cam_imu, (len(t), 1, 1)), atol=1e-9)
+
+
+def test_default_mount_is_the_dissertations_qcs():
+    from vdga.sim import MountSimConfig
+
+    m = mount_calibration(MountSimConfig())
+    R_cs = m.R_cam_imu.as_matrix()
+    # q_CS ~ 180 deg about the dissertation camera's y (right): the IMU's y is the image's
+    # right (x_C), its z points backwards (-z_C) and its x down the image (+y_C).
+    assert R_cs[:, 1] @ [1, 0, 0] > 0.99
+    assert R_cs[:, 2] @ [0, 0, -1] > 0.99
+    assert R_cs[:, 0] @ [0, 1, 0] > 0.99
+    assert m.timeshift_cam_imu_s == pytest.approx(0.0349)
+
+
+# -- kinematics -------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def kin():
+    return WalkSimulator(WalkConfig(duration_s=12.0, seed=2)).kinematics
+
+
+def test_no_foot_sliding_in_stance(kin):
+    g = kin.gait
+    for k in range(3, 8):
+        k_abs = kin.k0 + k
+        flat = kin._time_of_phase(
+            np.linspace(k_abs + g.foot_flat_phase + 0.01, k_abs + g.heel_off_phase - 0.01, 20)
+        )
+        st = kin.state(flat)
+        # Foot flat: the ankle does not move (apart from the heel-strike transient, decayed).
+        late = flat > kin.t_hs[k] + 0.15
+        assert np.ptp(st.ankle_w[late], axis=0).max() < 1e-4
+        # Heel rocker: the heel contact point stays put while the foot rotates about it.
+        heel = kin._time_of_phase(np.linspace(k_abs, k_abs + g.foot_flat_phase, 15))
+        sh = kin.state(heel)
+        assert np.ptp(sh.p_w_foot, axis=0).max() < 1e-9
+        # Toe rocker: the metatarsal pivot (on the sole) stays put while the heel rises.
+        toe = kin._time_of_phase(np.linspace(k_abs + g.heel_off_phase, k_abs + g.toe_off_phase, 15))
+        stt = kin.state(toe)
+        pivot = stt.p_w_foot + stt.R_w_foot.apply([g.foot.toe_pivot_x_m, 0.0, 0.0])
+        assert np.ptp(pivot, axis=0).max() < 1e-9
+        assert stt.p_w_foot[-1, 2] > 0.08  # the heel is up at toe-off
+
+
+def test_shank_angle_shape(kin):
+    """~+20 deg at heel strike, ~-45 deg near toe-off (60 %), swing forward."""
+    g = kin.gait
+    k_abs = kin.k0 + 5
+    phases = np.linspace(0, 0.999, 200)
+    st = kin.state(kin._time_of_phase(k_abs + phases))
+    shank_axis = st.R_w_shank.apply([0, 0, 1])  # ankle -> knee
+    fwd = np.array([np.cos(kin.yaw[5]), np.sin(kin.yaw[5]), 0.0])
+    theta = np.degrees(np.arctan2(-(shank_axis * fwd).sum(axis=1), shank_axis[:, 2]))
+    assert theta[0] == pytest.approx(g.heel_strike_shank_deg, abs=3.0)
+    i_min = np.argmin(theta)
+    assert 0.55 < phases[i_min] < 0.7
+    assert -55 < theta[i_min] < -38
+    assert theta[np.argmin(np.abs(phases - 0.9))] > 15
+
+
+def test_cadence_varies_smoothly_and_never_stops():
+    sim = WalkSimulator(WalkConfig(duration_s=300.0, seed=7))
+    kin = sim.kinematics
+    f = 1.0 / np.diff(kin.t_hs)
+    assert np.mean(f) == pytest.approx(1.02, abs=0.05)
+    assert np.std(f) == pytest.approx(0.11, rel=0.4)
+    assert f.min() > 0.6
+    # Smooth from stride to stride: consecutive strides are strongly correlated.
+    fc = f - f.mean()
+    assert (fc[1:] @ fc[:-1]) / (fc @ fc) > 0.85
+    speed = np.diff(kin.s_heel) / np.diff(kin.t_hs)
+    assert speed.min() > 0.5
+
+
+def test_hallway_course_turns():
+    sim = WalkSimulator(WalkConfig(terrain="hallway", duration_s=None, seed=1))
+    path = sim.terrain.path
+    course = sim.terrain.course_length_m
+    s = path.s[path.s <= course]
+    h = path.heading[: len(s)]
+    # Count 90 deg corners: heading changes per corner on the fillet arcs.
+    dh = np.diff(h)
+    turning = np.abs(dh) > 1e-4
+    edges = np.flatnonzero(np.diff(turning.astype(int)) == 1)
+    ends = np.flatnonzero(np.diff(turning.astype(int)) == -1)
+    turns = np.array([h[e + 1] - h[b + 1] for b, e in zip(edges, ends, strict=False)])
+    right = np.sum(np.abs(turns + np.pi / 2) < 0.05)
+    left = np.sum(np.abs(turns - np.pi / 2) < 0.05)
+    assert right == 18 and left == 18
+    assert 80 < sim.duration_s < 130
+    assert course == pytest.approx(131.0, abs=3.0)
+
+
+# -- determinism, config ---------------------------------------------------------------------
+def _first_window(cfg):
+    return next(WalkSimulator(cfg).windows(render=True))
+
+
+def test_deterministic_by_seed():
+    cfg = WalkConfig(duration_s=0.3, seed=11, window_s=0.3)
+    a, b = _first_window(cfg), _first_window(cfg)
+    c = _first_window(cfg.replace(seed=12))
+    for f in ("gyro_rad_s", "accel_m_s2", "quat_xyzw", "voltage_v", "depth_m", "intensity"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert not np.allclose(a.gyro_rad_s, c.gyro_rad_s)
+    assert np.nanmax(np.abs(a.depth_m - c.depth_m)) > 0.01
+
+
+def test_window_length_does_not_change_the_walk():
+    a = WalkConfig(duration_s=2.0, seed=5, window_s=2.0)
+    wa = list(WalkSimulator(a).windows(render=False))
+    wb = list(WalkSimulator(a.replace(window_s=0.5)).windows(render=False))
+    for f in ("gyro_rad_s", "accel_m_s2", "voltage_v", "imu_stamp_ns"):
+        np.testing.assert_allclose(
+            np.concatenate([getattr(w, f) for w in wa]),
+            np.concatenate([getattr(w, f) for w in wb]),
+            rtol=1e-9,
+            atol=1e-9,
+        )
+
+
+def test_yaml_round_trip(tmp_path):
+    import yaml
+
+    cfg = WalkConfig(terrain="ramp:4", seed=9)
+    cfg = cfg.replace(gait=dataclasses.replace(cfg.gait, cadence_hz=0.9))
+    p = tmp_path / "sim.yaml"
+    p.write_text(yaml.safe_dump(cfg.to_dict()))
+    assert WalkConfig.from_yaml(p) == cfg
+    assert WalkConfig.from_yaml(p).ramp_deg == 4.0
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"terrain": "mud"}, "unknown terrain"),
+        ({"terrain": "stairs:3"}, "takes no parameter"),
+        ({"duration_s": -1}, "duration_s must be positive"),
+        ({"gait": {"cadence_hz": 5.0}}, "cadence_hz"),
+        ({"gait": {"cadence_hz": "fast"}}, "expected a number"),
+        ({"gait": {"cadence_sd_hz": 0.6}}, "cadence_sd_hz"),
+        ({"gait": {"stride": 1.0}}, "unknown key"),
+        ({"depth": {"encoding": "png"}}, "encoding"),
+        ({"mount": {"p_cam_imu_m": [0, 1]}}, "list of 3"),
+        ({"fsr": {"heel_lift_phase": [0.7, 0.8]}}, "heel_lift_phase"),
+        ({"imu": 3}, "expected a mapping"),
+    ],
+)
+def test_bad_config_raises(data, match):
+    with pytest.raises(ConfigError, match=match):
+        WalkConfig.from_dict(data)
+
+
+def test_parse_terrain():
+    assert parse_terrain("ramp:-8") == ("ramp", -8.0)
+    assert parse_terrain("hallway") == ("hallway", None)
+
+
+def test_cli_writes_a_recording(tmp_path):
+    from typer.testing import CliRunner
+
+    from vdga.cli import app
+
+    out = tmp_path / "w.bag"
+    r = CliRunner().invoke(
+        app,
+        [
+            "simulate",
+            "walk",
+            "-o",
+            str(out),
+            "--duration",
+            "0.5",
+            "--seed",
+            "2",
+            "--cadence-hz",
+            "0.9",
+            "--json",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    info = json.loads(r.output.strip().splitlines()[-1])
+    assert info["depth_frames"] == 23 and info["imu_samples"] == 50
+    assert (tmp_path / "w.mount.yaml").exists()
+    r2 = CliRunner().invoke(app, ["simulate", "walk", "-o", str(out), "--duration", "0.5"])
+    assert r2.exit_code != 0

@@ -1,0 +1,397 @@
+"""Walking kinematics of the instrumented shank and foot (world frame W, ENU).
+
+Model
+-----
+- Phase: a continuous cycle count ``Phi(t) = integral f dt`` with a smoothly varying stride
+  frequency f(t) (a sum of slow sinusoids, never stopping). Heel strikes are the instants
+  where Phi crosses an integer; stride k spans Phi in [k, k+1).
+- Footfalls: heel contact points along the walking path, stride length growing with the
+  stride frequency, snapped to whole ground pieces on stairs/ramps.
+- Stance (phase < toe-off): the foot rolls over three rockers without sliding -- about the
+  heel contact (heel strike to foot flat), flat, then about the metatarsal pivot (heel off to
+  toe-off). The ankle follows from the foot; the shank rotates about the ankle.
+- Swing: the ankle moves on a quintic Hermite path from its toe-off state (position,
+  velocity, acceleration) to the next heel-strike state, plus a clearance bump; C2 throughout.
+- Shank orientation: ``R_WK = Rz(yaw) Ry(-(slope + theta)) Rx(frontal) Rz(axial)`` with shank
+  frame K (x forward, y left, z up from ankle to knee) and theta the template's sagittal angle
+  (positive: ankle ahead of knee).
+- Heel-strike transient: a damped oscillation of the shank along its axis after each contact.
+
+Derivatives for the IMU are central differences (h = 0.5 ms) of this exact trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from vdga.sim._config import GaitConfig
+from vdga.sim._template import shank_template
+from vdga.sim._terrain import Terrain
+
+__all__ = ["ShankState", "WalkKinematics"]
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    """Quintic 0->1 with zero first and second derivative at both ends."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+def _rot_xz(
+    beta: np.ndarray, x: float | np.ndarray, z: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rotate sagittal vectors (x forward, z up) by beta (toe-up positive)."""
+    c, s = np.cos(beta), np.sin(beta)
+    return x * c - z * s, x * s + z * c
+
+
+@dataclass(frozen=True)
+class ShankState:
+    """Kinematic state at N instants (world frame W).
+
+    Attributes
+    ----------
+    ankle_w : ndarray, shape (N, 3)
+        Ankle joint centre (incl. the heel-strike transient), metres.
+    R_w_shank : Rotation
+        N rotations of the shank frame K into W.
+    R_w_foot : Rotation
+        N rotations of the foot frame (x along the sole, z up from it) into W.
+    p_w_foot : ndarray, shape (N, 3)
+        Foot frame origin (heel contact point of the sole), metres.
+    phase : ndarray, shape (N,)
+        Continuous cycle count Phi(t); its fractional part is the gait phase.
+    """
+
+    ankle_w: np.ndarray
+    R_w_shank: Rotation
+    R_w_foot: Rotation
+    p_w_foot: np.ndarray
+    phase: np.ndarray
+
+
+class WalkKinematics:
+    """The exact trajectory of a walk; evaluate it at any times with :meth:`state`.
+
+    Parameters
+    ----------
+    gait : GaitConfig
+        Kinematic parameters.
+    terrain : Terrain
+        Ground and walking path.
+    duration_s : float or None
+        Walk length; None walks ``terrain.course_length_m`` (then ``duration_s_`` tells).
+    rng : numpy.random.Generator
+        Source of the cadence process, initial phase and stride-to-stride jitter.
+    """
+
+    _T_BEFORE = 4.0  # seconds of walk simulated before t = 0 (camera time offset, splines)
+    _T_AFTER = 4.0
+
+    def __init__(
+        self, gait: GaitConfig, terrain: Terrain, duration_s: float | None, rng: np.random.Generator
+    ) -> None:
+        self.gait = gait
+        self.terrain = terrain
+        self.template = shank_template()
+        g = gait
+        # Cadence process: unit-variance sum of slow sinusoids.
+        n = 6
+        self._nu = rng.uniform(0.3, 1.7, n) / g.cadence_timescale_s
+        self._ph = rng.uniform(0.0, 2 * np.pi, n)
+        self._amp = g.cadence_sd_hz * np.sqrt(2.0 / n)
+        self._phi0 = float(rng.uniform(0.0, 1.0))
+        self._phi0 -= self._Phi_raw(np.array([0.0]))[0]  # Phi(0) = the drawn initial phase
+        # Jitter of the template amplitude, smooth in Phi.
+        self._jnu = rng.uniform(0.1, 0.4, 4)
+        self._jph = rng.uniform(0.0, 2 * np.pi, 4)
+        self._jamp = g.stride_jitter * np.sqrt(2.0 / 4)
+        self._plan(duration_s)
+
+    # -- phase ----------------------------------------------------------------------------------
+    def _Phi_raw(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        w = 2 * np.pi * self._nu
+        return self.gait.cadence_hz * t + self._amp * np.sum(
+            np.sin(np.multiply.outer(t, w) + self._ph) / w, axis=-1
+        )
+
+    def phase(self, t: np.ndarray) -> np.ndarray:
+        """Continuous cycle count Phi(t) (heel strikes at integers)."""
+        return self._phi0 + self._Phi_raw(t)
+
+    def cadence(self, t: np.ndarray) -> np.ndarray:
+        """Stride frequency f(t) = dPhi/dt, cycles/s."""
+        t = np.asarray(t, dtype=float)
+        w = 2 * np.pi * self._nu
+        return self.gait.cadence_hz + self._amp * np.sum(
+            np.cos(np.multiply.outer(t, w) + self._ph), axis=-1
+        )
+
+    def _time_of_phase(self, phi: np.ndarray) -> np.ndarray:
+        """Invert Phi (monotone) on the planning grid, refined by two Newton steps."""
+        t = np.interp(phi, self._grid_phi, self._grid_t)
+        for _ in range(2):
+            t = t - (self.phase(t) - phi) / self.cadence(t)
+        return t
+
+    # -- planning -----------------------------------------------------------------------------
+    def _plan(self, duration_s: float | None) -> None:
+        g, tr = self.gait, self.terrain
+        t_end_guess = (duration_s if duration_s is not None else 3600.0) + self._T_AFTER
+        self._grid_t = np.arange(-self._T_BEFORE - 1.0, t_end_guess + 1.0, 0.01)
+        self._grid_phi = self.phase(self._grid_t)
+        k0 = int(np.floor(self._grid_phi[0])) + 1
+        k1 = int(np.floor(self._grid_phi[-1]))
+        ks = np.arange(k0, k1 + 1)
+        t_hs = self._time_of_phase(ks.astype(float))
+        f_stride = 1.0 / np.diff(t_hs)
+        # Footfalls along the path (arc length s of the heel), one per stride.
+        foot = g.foot
+        intervals = tr.footfall_intervals(foot.heel_back_m, foot.length_m - foot.heel_back_m)
+        # The footfall nearest t = 0 is near arc length 0; earlier ones lie behind it.
+        n_before = int(np.sum(t_hs < 0.0))
+        lengths = g.stride_length_m * (f_stride / g.cadence_hz) ** g.stride_length_exponent
+        s_list = np.zeros(len(t_hs))
+        s_list[0] = -float(np.sum(lengths[:n_before]))
+        prev_step = False
+        for i in range(1, len(t_hs)):
+            if intervals is None:
+                s_list[i] = s_list[i - 1] + lengths[i - 1]
+            else:
+                s_list[i], prev_step = self._snap(
+                    intervals, s_list[i - 1], lengths[i - 1], prev_step
+                )
+        if duration_s is None:
+            if tr.course_length_m is None:
+                duration_s = 60.0
+            else:
+                i_end = int(np.searchsorted(s_list, tr.course_length_m))
+                duration_s = float(t_hs[min(i_end, len(t_hs) - 1)])
+            keep = t_hs < duration_s + self._T_AFTER + 2.0
+            t_hs, s_list = t_hs[keep], s_list[: keep.sum()]
+            ks = ks[: keep.sum()]
+        self.duration_s_ = float(duration_s)
+        self.k0 = int(ks[0])
+        self.t_hs = t_hs
+        self.t_to = self._time_of_phase(ks + g.toe_off_phase)
+        xy, heading = tr.path.evaluate(s_list)
+        left = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+        heel_xy = xy - g.step_width_m * left  # right foot
+        z, plane, slope = tr.support(heel_xy)
+        self.heel_w = np.column_stack([heel_xy, z])
+        self.yaw = heading
+        self.slope = slope if tr.profile is not None else np.zeros(len(s_list))
+        self.plane_at_heel = plane
+        self.s_heel = s_list
+        self._prepare_swing()
+
+    @staticmethod
+    def _snap(
+        intervals: np.ndarray, s_prev: float, length: float, prev_step: bool
+    ) -> tuple[float, bool]:
+        """Next heel position: closest to ``s_prev + length`` with the sole on one piece; on
+        stairs at most two treads per stride."""
+        target = s_prev + length
+        best, best_cost, best_step = target, np.inf, False
+        for a, b, is_step in intervals:
+            hi = s_prev + (0.65 if (is_step or prev_step) else 1.25 * length)
+            lo_, hi_ = max(a, s_prev + 0.3), min(b, hi)
+            if lo_ > hi_:
+                continue
+            x = float(np.clip(target, lo_, hi_))
+            cost = abs(x - target)
+            if cost < best_cost:
+                best, best_cost, best_step = x, cost, bool(is_step)
+        return best, best_step
+
+    # -- stance -------------------------------------------------------------------------------
+    def _foot_pitch_and_pivot(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sole angle beta (rad, toe up +) and the pivot in the foot-flat frame (x, z) at
+        stance phase u (0 = heel strike)."""
+        g = self.gait
+        b_hs, b_to = np.radians(g.heel_strike_foot_deg), np.radians(g.toe_off_foot_deg)
+        beta = np.zeros_like(u)
+        heel = u < g.foot_flat_phase
+        beta[heel] = b_hs * (1.0 - _smoothstep(u[heel] / g.foot_flat_phase))
+        toe = u >= g.heel_off_phase
+        v = np.clip((u[toe] - g.heel_off_phase) / (g.toe_off_phase - g.heel_off_phase), 0.0, None)
+        # Ease-in from flat (C1 at heel off) and still rolling at toe-off.
+        beta[toe] = b_to * (1.0 - np.cos(0.5 * np.pi * v))
+        pivot_x = np.where(toe, g.foot.toe_pivot_x_m, 0.0)
+        return beta, pivot_x, toe
+
+    def _stance_ankle(
+        self, k_idx: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ankle (N, 3), foot origin (N, 3) and sole angle (N,) in W during stance."""
+        f = self.gait.foot
+        beta, px, _ = self._foot_pitch_and_pivot(u)
+        ax, az = _rot_xz(beta, f.ankle_x_m - px, f.ankle_z_m)
+        ax = ax + px
+        hx, hz = _rot_xz(beta, -px, 0.0)
+        hx = hx + px
+        R = self._R_foot_base(k_idx)
+        ankle = self.heel_w[k_idx] + R.apply(np.column_stack([ax, np.zeros_like(ax), az]))
+        origin = self.heel_w[k_idx] + R.apply(np.column_stack([hx, np.zeros_like(hx), hz]))
+        return ankle, origin, beta
+
+    def _R_foot_base(self, k_idx: np.ndarray) -> Rotation:
+        """Yaw along the path, pitched with the ground piece (the stance foot frame)."""
+        return Rotation.from_euler("ZY", np.column_stack([self.yaw[k_idx], -self.slope[k_idx]]))
+
+    # -- swing ---------------------------------------------------------------------------------
+    def _prepare_swing(self) -> None:
+        """Quintic Hermite coefficients of the ankle from toe-off k to heel strike k+1."""
+        n = len(self.t_hs) - 1
+        k = np.arange(n)
+        g = self.gait
+        h = 1e-3
+        u_to = np.full(n, g.toe_off_phase)
+        # State at toe-off from the stance model (phase-rate from the cadence process).
+        t0 = self.t_to[:n]
+        f0 = self.cadence(t0)
+        pts = [self._stance_ankle(k, u_to + d * h * f0)[0] for d in (-1, 0, 1)]
+        p0 = pts[1]
+        v0 = (pts[2] - pts[0]) / (2 * h)
+        a0 = (pts[2] - 2 * pts[1] + pts[0]) / h**2
+        # State at the next heel strike: the ankle rests on the heel (smoothstep rocker).
+        p1 = self._stance_ankle(k + 1, np.zeros(n))[0]
+        t1 = self.t_hs[1 : n + 1]
+        D = (t1 - t0)[:, None]
+        # Hermite in normalised time s in [0, 1]: derivatives scale with D.
+        P0, V0, A0 = p0, v0 * D, a0 * D**2
+        P1, V1, A1 = p1, np.zeros_like(p1), np.zeros_like(p1)
+        c0, c1, c2 = P0, V0, 0.5 * A0
+        c3 = 10 * (P1 - P0) - 6 * V0 - 4 * V1 - 1.5 * A0 + 0.5 * A1
+        c4 = -15 * (P1 - P0) + 8 * V0 + 7 * V1 + 1.5 * A0 - A1
+        c5 = 6 * (P1 - P0) - 3 * V0 - 3 * V1 - 0.5 * A0 + 0.5 * A1
+        self._swing_coef = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, 3)
+        rise = np.maximum(p1[:, 2] - p0[:, 2], 0.0)
+        # On stairs lift the foot over the nosing of the step in between.
+        self._clearance = g.swing_clearance_m + (
+            0.6 * rise if self.terrain.tread_m > 0 else 0.0 * rise
+        )
+        # Unwrapped foot yaw between strides.
+        self.yaw = np.concatenate(
+            [[self.yaw[0]], self.yaw[0] + np.cumsum(np.angle(np.exp(1j * np.diff(self.yaw))))]
+        )
+
+    # -- orientation templates ------------------------------------------------------------------
+    def _jitter(self, Phi: np.ndarray) -> np.ndarray:
+        return self._jamp * np.sum(
+            np.cos(2 * np.pi * np.multiply.outer(Phi, self._jnu) + self._jph), axis=-1
+        )
+
+    def _angles(
+        self, t: np.ndarray, Phi: np.ndarray, k_idx: np.ndarray, u: np.ndarray, swing: np.ndarray
+    ):
+        g = self.gait
+        theta = np.radians(g.heel_strike_shank_deg) + (
+            1.0 + self._jitter(Phi)
+        ) * self.template.angle(u)
+        # Yaw and ground slope: those of the stance foot, blended over the swing.
+        w = np.zeros_like(u)
+        w[swing] = _smoothstep((u[swing] - g.toe_off_phase) / (1.0 - g.toe_off_phase))
+        k1 = np.minimum(k_idx + 1, len(self.yaw) - 1)
+        yaw = self.yaw[k_idx] + w * (self.yaw[k1] - self.yaw[k_idx])
+        slope = self.slope[k_idx] + w * (self.slope[k1] - self.slope[k_idx])
+        two_pi_u = 2 * np.pi * u
+        # Internal/external rotation: internal through loading, external by push-off, back in swing.
+        axial = np.radians(g.axial_rotation_deg) * (
+            np.sin(two_pi_u + 0.3) + 0.35 * np.sin(2 * two_pi_u + 1.0)
+        )
+        frontal = np.radians(g.frontal_rotation_deg) * (
+            np.sin(two_pi_u - 0.8) + 0.3 * np.sin(2 * two_pi_u)
+        )
+        return theta, yaw, slope, axial, frontal
+
+    # -- evaluation -----------------------------------------------------------------------------
+    def state(self, t_s: np.ndarray) -> ShankState:
+        """Kinematic state at physical times ``t_s`` (N,), seconds (IMU clock)."""
+        g, f = self.gait, self.gait.foot
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        Phi = self.phase(t)
+        k_abs = np.floor(Phi).astype(int)
+        k_idx = k_abs - self.k0
+        if np.any(k_idx < 0) or np.any(k_idx >= len(self.t_hs) - 1):
+            raise ValueError("time outside the planned walk")
+        u = Phi - k_abs
+        swing = u >= g.toe_off_phase
+        stance = ~swing
+        theta, yaw, slope, axial, frontal = self._angles(t, Phi, k_idx, u, swing)
+
+        ankle = np.empty((len(t), 3))
+        origin = np.empty((len(t), 3))
+        beta = np.empty(len(t))
+        if stance.any():
+            a, o, b = self._stance_ankle(k_idx[stance], u[stance])
+            ankle[stance], origin[stance], beta[stance] = a, o, b
+        if swing.any():
+            ks = k_idx[swing]
+            s = (t[swing] - self.t_to[ks]) / (self.t_hs[ks + 1] - self.t_to[ks])
+            s = np.clip(s, 0.0, 1.0)
+            powers = s[:, None] ** np.arange(6)  # (m, 6)
+            pos = np.einsum("mj,mjd->md", powers, self._swing_coef[ks])
+            pos[:, 2] += self._clearance[ks] * 64.0 * s**3 * (1.0 - s) ** 3
+            ankle[swing] = pos
+            # Foot: ankle angle moves from its toe-off to its heel-strike value.
+            b_to, b_hs = np.radians(g.toe_off_foot_deg), np.radians(g.heel_strike_foot_deg)
+            jit_to = self._jitter(k_abs[swing] + g.toe_off_phase)
+            th_to = (
+                np.radians(g.heel_strike_shank_deg)
+                + (1.0 + jit_to) * self.template.angle(np.array([g.toe_off_phase]))[0]
+            )
+            ank_to, ank_hs = b_to - th_to, b_hs - np.radians(g.heel_strike_shank_deg)
+            ank = (
+                ank_to
+                + _smoothstep(s) * (ank_hs - ank_to)
+                + np.radians(15.0) * np.sin(np.pi * s) ** 2
+            )
+            beta[swing] = theta[swing] + ank
+        # Heel-strike transient along the shank axis (only the latest contact matters).
+        tau = t - self.t_hs[k_idx]
+        w = 2 * np.pi * g.impact_freq_hz
+        # The onset factor keeps the velocity continuous at contact (no infinite jerk spike).
+        onset = 1.0 - np.exp(-tau / 0.003)
+        bump = (
+            (g.impact_accel_m_s2 / w**2) * onset * np.exp(-tau / g.impact_decay_s) * np.sin(w * tau)
+        )
+        R_shank = Rotation.from_euler(
+            "ZYX", np.column_stack([yaw, -(slope + theta), frontal])
+        ) * Rotation.from_rotvec(
+            np.column_stack([np.zeros_like(axial), np.zeros_like(axial), axial])
+        )
+        axis = R_shank.apply(np.array([0.0, 0.0, 1.0]))
+        ankle = ankle + bump[:, None] * axis
+        R_foot = Rotation.from_euler("ZY", np.column_stack([yaw, -(slope + beta)]))
+        if swing.any():
+            origin[swing] = ankle[swing] - R_foot[swing].apply(
+                np.array([f.ankle_x_m, 0.0, f.ankle_z_m])
+            )
+        return ShankState(ankle, R_shank, R_foot, origin, Phi)
+
+    # -- events -------------------------------------------------------------------------------
+    def heel_strikes(self, t0: float, t1: float) -> np.ndarray:
+        """True heel-strike instants in [t0, t1), seconds."""
+        return self.t_hs[(self.t_hs >= t0) & (self.t_hs < t1)]
+
+    def gait_phase(self, t_s: np.ndarray) -> np.ndarray:
+        """True gait phase in [0, 1): linear in time between true heel strikes (the
+        dissertation's labelling)."""
+        t = np.asarray(t_s, dtype=float)
+        k = np.searchsorted(self.t_hs, t, side="right") - 1
+        k = np.clip(k, 0, len(self.t_hs) - 2)
+        ph = (t - self.t_hs[k]) / (self.t_hs[k + 1] - self.t_hs[k])
+        return np.clip(ph, 0.0, np.nextafter(1.0, 0.0))
+
+    def stride_index(self, t_s: np.ndarray) -> np.ndarray:
+        """Index into ``t_hs`` of the stride containing each time."""
+        return np.clip(
+            np.searchsorted(self.t_hs, np.asarray(t_s, dtype=float), side="right") - 1,
+            0,
+            len(self.t_hs) - 2,
+        )
