@@ -70,16 +70,13 @@ def depth_image(w: Walk, R: Rotation, cam: PinholeCamera) -> np.ndarray:
 
 
 def depth_stamps(w: Walk) -> np.ndarray:
-    return np.array([T0_NS + int(round(i * 1e9 / w.fps)) for i in range(int(w.duration_s * w.fps))])
+    return np.array([T0_NS + round(i * 1e9 / w.fps) for i in range(int(w.duration_s * w.fps))])
 
 
 def imu_stamps(w: Walk) -> np.ndarray:
-    shift_ns = int(round(w.timeshift_s * 1e9))
+    shift_ns = round(w.timeshift_s * 1e9)
     return np.array(
-        [
-            T0_NS + shift_ns + int(round(i * 1e9 / w.imu_hz))
-            for i in range(int(w.duration_s * w.imu_hz))
-        ]
+        [T0_NS + shift_ns + round(i * 1e9 / w.imu_hz) for i in range(int(w.duration_s * w.imu_hz))]
     )
 
 

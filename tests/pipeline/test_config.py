@@ -43,7 +43,7 @@ def test_yaml_overrides_only_the_given_keys(tmp_path):
 def test_dump_round_trips_exactly(tmp_path):
     cfg = VdgaConfig().replace(
         ground=dataclasses.replace(GroundConfig(), voxel_m=0.025),
-        pipeline=PipelineConfig(viz_every_n_frames=3),
+        pipeline=PipelineConfig(viz_frame_rate_hz=2.5),
     )
     p = dump_config(cfg, tmp_path / "config.yaml")
     back = load_config(p)

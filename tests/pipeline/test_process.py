@@ -56,7 +56,7 @@ def test_ground_csv_has_one_exact_row_per_depth_frame(full):
 
 
 def test_gait_csv_has_one_row_per_imu_sample_with_strikes_and_phase(full):
-    _, _, out, res = full
+    _, _, out, _res = full
     cols, rows = _rows(out / "gait.csv")
     assert tuple(cols) == GAIT_COLUMNS
     stamps = np.array([int(r["stamp_ns"]) for r in rows], dtype=np.int64)
@@ -106,7 +106,7 @@ def test_summary_reports_counts_truth_metrics_and_the_honest_model(full):
 
 
 def test_outputs_are_complete_and_say_how_they_were_made(full):
-    rec, mount, out, res = full
+    rec, _mount, out, res = full
     for name in ("ground.csv", "gait.csv", "summary.json", "recording.rrd", "config.yaml"):
         assert (out / name).is_file(), name
     figs = sorted(p.name for p in (out / "figures").glob("*.png"))
@@ -124,9 +124,16 @@ def test_rrd_holds_the_frames_and_series(full):
 
     _, _, out, _ = full
     rows = read_rrd_summary(out / "recording.rrd").rows
-    n = len(depth_stamps(WALK))
-    assert rows[Paths.DEPTH] == n
-    assert rows[Paths.CAMERA] == n
+    stamps = depth_stamps(WALK)
+    n = len(stamps)
+    # 3-D views at most 5 Hz of sensor time (PipelineConfig.viz_frame_rate_hz).
+    logged, next_ns = 0, -1
+    for t in stamps:
+        if t >= next_ns:
+            logged, next_ns = logged + 1, t + int(1e9 / PipelineConfig().viz_frame_rate_hz)
+    assert logged < n
+    assert rows[Paths.DEPTH] == logged
+    assert rows[Paths.CAMERA] == logged
     assert rows[Paths.FSR] == int(WALK.duration_s * WALK.fsr_hz)
     assert rows[Paths.GYRO] == int(WALK.duration_s * WALK.imu_hz)
     assert rows[Paths.HEIGHT] == n

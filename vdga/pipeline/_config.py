@@ -28,10 +28,12 @@ class PipelineConfig:
         Write ``figures/*.png`` (the dissertation's Figures 26-29 for this recording).
     rrd : bool
         Write ``recording.rrd`` (``--no-rrd`` turns it off).
-    viz_every_n_frames : int
-        Log the depth image and the cloud of every n-th frame to the ``.rrd`` (plane, pose
-        and series are logged for every frame). 1 logs all; larger keeps the file small on
-        long recordings (a 10-minute walk has 27 000 depth frames of 150 kB each).
+    viz_frame_rate_hz : float
+        The 3-D views of ``recording.rrd`` (camera pose, plane patch, depth image, cloud) are
+        logged at most this often, in sensor time; 0 logs every frame. The time series
+        (IMU, FSR, phase, inclination, height) are always complete. Every Rerun log costs
+        0.3-1.7 ms here and a 224x171 depth image is 150 kB, so logging all 45 frames/s would
+        cost more than the ground estimate and write 4 GB per 10 minutes.
     phase_bins : int
         Bins of the gait cycle in the across-the-cycle figures (Figures 26-28).
     gap_factor : float
@@ -46,7 +48,7 @@ class PipelineConfig:
     min_train_strides: int = 5
     figures: bool = True
     rrd: bool = True
-    viz_every_n_frames: int = 1
+    viz_frame_rate_hz: float = 5.0
     phase_bins: int = 50
     gap_factor: float = 2.0
     progress_every_s: float = 0.2
@@ -58,8 +60,8 @@ class PipelineConfig:
             raise ConfigError(f"train_gap_s must be >= 0 seconds, got {self.train_gap_s}")
         if self.min_train_strides < 1:
             raise ConfigError(f"min_train_strides must be >= 1, got {self.min_train_strides}")
-        if self.viz_every_n_frames < 1:
-            raise ConfigError(f"viz_every_n_frames must be >= 1, got {self.viz_every_n_frames}")
+        if not self.viz_frame_rate_hz >= 0:
+            raise ConfigError(f"viz_frame_rate_hz must be >= 0, got {self.viz_frame_rate_hz}")
         if self.phase_bins < 4:
             raise ConfigError(f"phase_bins must be >= 4, got {self.phase_bins}")
         if not self.gap_factor > 1.0:

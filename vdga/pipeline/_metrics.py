@@ -122,6 +122,13 @@ def _vs_truth(run: _Run, fr: dict, ok: np.ndarray, has_w: np.ndarray) -> dict[st
             m = ok[i[ic]] & visible[ic]
             if m.any():
                 res["height_error_mm"] = _stats(1e3 * np.abs(fr["height_m"][i[ic]][m] - h_true[m]))
+                # The plane estimator alone, without the IMU's orientation error: the true
+                # normal brought into the camera by the true pose, n_C = R_WC^T n_W.
+                R_true = np.asarray(T, dtype=np.float64)[jc, :3, :3][m]
+                n_c_true = np.einsum("nji,nj->ni", R_true, n_true[ic][m])
+                res["normal_error_camera_frame_deg"] = _stats(
+                    _angle_deg(fr["normal_c"][i[ic]][m], n_c_true)
+                )
     res["visible_frames"] = int(visible.sum())
     res["ok_share_when_visible"] = float(ok[i][visible].mean()) if visible.any() else None
     if (~visible).any():

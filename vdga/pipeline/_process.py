@@ -318,7 +318,7 @@ class _Run:
         stream = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording.stem)
         stream.save(str(self.work / "recording.rrd"))
         self._rr_stream = stream
-        viz = RerunVisualizer(stream, image_every=self.config.pipeline.viz_every_n_frames)
+        viz = RerunVisualizer(stream)
         return viz
 
     def _close_viz(self) -> None:
@@ -369,7 +369,9 @@ class _Run:
         table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS)
         frames = self.frames
         viz = self.viz
-        n_log = cfg.pipeline.viz_every_n_frames
+        hz = cfg.pipeline.viz_frame_rate_hz
+        viz_period_ns = int(NS_PER_S / hz) if hz > 0 else 0
+        next_viz_ns = -(2**62)
         n_invalid_exc = 0
         n_no_orientation = 0
         t0_ns = None
@@ -431,16 +433,20 @@ class _Run:
                     h = math.nan
                 if not has_R:
                     n_no_orientation += 1
-                if has_R:
-                    T = np.eye(4)
-                    T[:3, :3] = R_WC
-                    # No odometry here: the camera sits at its height above the world origin.
-                    T[2, 3] = h if ok else 0.0
-                    viz.log_camera_pose(r.stamp_ns, T)
-                    viz.log_plane(r.stamp_ns, n_w, h, T)
-                viz.log_depth(r.stamp_ns, r.depth_m)  # thinned by the visualiser itself
-                if plane is not None and done % n_log == 0:
-                    viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
+                # The 3-D views (pose, plane patch, depth image, cloud) at most viz_hz of
+                # sensor time: each Rerun log costs 0.3-1.7 ms here; the series are complete.
+                if r.stamp_ns >= next_viz_ns:
+                    next_viz_ns = r.stamp_ns + viz_period_ns
+                    if has_R:
+                        T = np.eye(4)
+                        T[:3, :3] = R_WC
+                        # No odometry here: the camera sits at its height above the origin.
+                        T[2, 3] = h if ok else 0.0
+                        viz.log_camera_pose(r.stamp_ns, T)
+                        viz.log_plane(r.stamp_ns, n_w, h, T)
+                    viz.log_depth(r.stamp_ns, r.depth_m)
+                    if plane is not None:
+                        viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
                 f2 = perf()
                 ix = math.degrees(math.atan2(-n_w[1], n_w[2])) if ok and has_R else math.nan
                 iy = math.degrees(math.atan2(n_w[0], n_w[2])) if ok and has_R else math.nan

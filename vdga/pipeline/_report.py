@@ -62,6 +62,12 @@ def format_summary(summary: dict, out_dir: object = None) -> str:
                 f"p95 {_num(ne.get('p95'), '.2f')} deg; height error median "
                 f"{_num((vs.get('height_error_mm') or {}).get('median'), '.1f', ' mm')}"
             )
+        nc = vs.get("normal_error_camera_frame_deg") or {}
+        if nc:
+            lines.append(
+                f"                 camera-frame normal error (no IMU error) median "
+                f"{_num(nc.get('median'), '.2f')} deg, p95 {_num(nc.get('p95'), '.2f')} deg"
+            )
         if vs.get("not_visible_frames"):
             lines.append(
                 f"  no floor in view: {vs['not_visible_frames']} frames, "

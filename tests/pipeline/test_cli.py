@@ -1,0 +1,96 @@
+"""`vdga process` on the command line: one recording, a folder, options, one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from tests.pipeline._make import Walk, write_walk
+from vdga.cli import main
+from vdga.pipeline import read_marker
+
+
+def _run(capsys, *argv):
+    with pytest.raises(SystemExit) as exc:
+        main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return exc.value.code, out, err
+
+
+@pytest.fixture(scope="module")
+def rec(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    return write_walk(d / "walk.bag", Walk(duration_s=4.0))
+
+
+def test_process_one_recording_json(rec, tmp_path, capsys):
+    bag, mount = rec
+    code, out, err = _run(
+        capsys, "process", bag, "--mount", mount, "--out", tmp_path / "o", "--no-rrd", "--json",
+        "--fsr-threshold", "1.5",
+    )  # fmt: skip
+    assert code in (0, None), err
+    s = json.loads(out)
+    assert s["counts"]["frames_ok"] == 60
+    assert s["gait"]["fsr_threshold_v"] == 1.5
+    assert not (tmp_path / "o" / "recording.rrd").exists()
+    assert read_marker(tmp_path / "o") is not None
+    # Unchanged inputs and options: the second run is a no-op.
+    code, out, err = _run(capsys, "process", bag, "--mount", mount, "--out", tmp_path / "o",
+                          "--no-rrd", "--fsr-threshold", "1.5")  # fmt: skip
+    assert "up to date" in err
+    assert "ground     ok 60" in out  # the terminal page, from the stored summary
+
+
+def test_process_page_and_mount_beside_the_recording(rec, tmp_path, capsys):
+    bag, _ = rec
+    code, out, _ = _run(capsys, "process", bag, "--out", tmp_path / "o", "--no-rrd")
+    assert code in (0, None)
+    assert "recording" in out and "heel strikes 3" in out and "frames/s" in out
+
+
+def test_process_folder_writes_the_study_table(rec, tmp_path, capsys):
+    bag, _ = rec
+    d = tmp_path / "study"
+    d.mkdir()
+    write_walk(d / "x.bag", Walk(duration_s=2.0))
+    (d / "y.bag").write_bytes(b"garbage")
+    code, out, err = _run(capsys, "process", d, "--out", tmp_path / "r", "--no-rrd", "--jobs", "1")
+    assert code == 1  # one recording failed: reported, not fatal to the others
+    assert "1 of 2 recordings failed" in err
+    with open(tmp_path / "r" / "study.csv") as f:
+        rows = {r["recording"].rsplit("/", 1)[-1]: r for r in csv.DictReader(f)}
+    assert rows["x.bag"]["status"] == "done" and rows["y.bag"]["status"] == "failed"
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["process", "{tmp}/none.bag", "--out", "{tmp}/o"], "no such file"),
+        (["process", "{bag}", "--out", "{tmp}/o", "--mount", "{tmp}/m.yaml"], "no such mount"),
+        (["process", "{bag}", "--out", "{tmp}/o", "--topic", "dept=/x"], "unknown stream"),
+        (["process", "{bag}", "--out", "{tmp}/o", "--fsr-threshold", "-1"], "FSR threshold"),
+        (
+            ["process", "{bag}", "--out", "{tmp}/o", "--config", "{tmp}/bad.yaml"],
+            "unknown key 'nope'",
+        ),
+        (
+            ["process", "{bag}", "--out", "{tmp}/o", "--gait-model", "{tmp}/bad.yaml"],
+            "not a JSON phase model",
+        ),
+        (["process", "{nomount}", "--out", "{tmp}/o"], "no mount calibration"),
+    ],
+    ids=["missing", "mount", "topic", "threshold", "config", "model", "no-mount"],
+)
+def test_bad_input_is_one_line_and_exit_1(rec, tmp_path, capsys, args, match):
+    bag, _ = rec
+    (tmp_path / "bad.yaml").write_text("ground:\n  nope: 1\n")
+    nomount = tmp_path / "nomount.bag"
+    nomount.write_bytes(bag.read_bytes())
+    argv = [a.format(tmp=tmp_path, bag=bag, nomount=nomount) for a in args]
+    code, _, err = _run(capsys, *argv)
+    assert code == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vdga: error:") and match in lines[0], err
