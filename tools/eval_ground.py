@@ -1,0 +1,316 @@
+#!/usr/bin/env python
+"""Accuracy of vdga's ground plane on simulated walks, and Figure 28 / Table 4 reproductions.
+
+1. Accuracy: level, ramp:6, clutter and stairs walks (``vdga.sim.simulate_walk``), run
+   through ``vdga ground``'s loop (``vdga.cli._ground.ground_table``, gravity prior from the
+   IMU), compared with the simulator's truth:
+   - camera-frame normal error: estimate vs the true plane seen from the TRUE camera pose
+     (``/truth/camera_pose``) -- the estimator's own error;
+   - world-frame normal error: estimate rotated by the IMU's orientation (and the mount) vs
+     the true world plane -- includes the simulated IMU's slowly varying inclination bias
+     of a few degrees (like the BNO055), which no depth processing can remove;
+   - height error, ``ok`` rate where the floor is visible, ``no_plane`` rate where it is not.
+2. Figure 28: world normal estimates across the gait cycle and their angle to the trial's
+   mean normal, from simulated hallway walks (both laps).
+3. Table 4: mean +- std ground inclination about world x and y per trial (subject = seed;
+   CW lap, CCW lap), beside the dissertation's values.
+
+    .venv/bin/python tools/eval_ground.py --out docs/ground_eval          # ~10 min
+    .venv/bin/python tools/eval_ground.py --duration 8 --subjects 1 --hallway-s 40 --out /tmp/e
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from vdga.conventions import FrameStatus
+
+# Dissertation Table 4 (x-axis mean, std, y-axis mean, std), degrees.
+TABLE4 = {
+    ("I", "CW"): (0.67, 3.28, -0.84, 2.54),
+    ("I", "CCW"): (2.14, 3.00, -0.17, 2.67),
+    ("II", "CW"): (-2.20, 2.44, 2.09, 2.34),
+    ("II", "CCW"): (-0.22, 2.41, -0.95, 2.29),
+    ("III", "CW"): (-1.95, 2.78, 0.20, 2.81),
+    ("III", "CCW"): (0.95, 2.55, -2.93, 2.33),
+}
+SUBJECTS = ("I", "II", "III")
+
+
+def simulate(work: Path, terrain: str, duration_s, seed: int) -> Path:
+    from vdga.sim import WalkConfig, simulate_walk
+
+    name = f"{terrain.replace(':', '')}_s{seed}_{duration_s or 'course'}"
+    path = work / f"{name}.bag"
+    if not path.exists():
+        print(
+            f"simulating {terrain} ({duration_s or 'whole course'} s, seed {seed}) ...", flush=True
+        )
+        simulate_walk(path, WalkConfig(terrain=terrain, duration_s=duration_s, seed=seed))
+    return path
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise angle between unit vectors (N, 3), degrees (NaN rows stay NaN)."""
+    c = np.einsum("ij,ij->i", a, b)
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def run(path: Path, config=None) -> dict:
+    """ground_table of a recording plus the truth at each depth frame."""
+    from vdga.cli._ground import ground_table
+    from vdga.io import open_recording, read_mount
+
+    mount = read_mount(path.with_name(path.stem + ".mount.yaml"))
+    with open_recording(path) as rec:
+        tab = ground_table(rec, mount, config)
+        truth = rec.read_truth()
+    st = tab["stamp_ns"]
+    T_idx = np.searchsorted(truth.camera_pose.stamp_ns, st)
+    T_wc = truth.camera_pose.values[np.clip(T_idx, 0, len(truth.camera_pose.stamp_ns) - 1)]
+    gp = truth.ground_plane.values[
+        np.searchsorted(truth.ground_plane.stamp_ns, st).clip(
+            0, len(truth.ground_plane.stamp_ns) - 1
+        )
+    ]
+    vis = truth.ground_visible.values[
+        np.searchsorted(truth.ground_visible.stamp_ns, st).clip(
+            0, len(truth.ground_visible.stamp_ns) - 1
+        )
+    ].astype(bool)
+    n_w_true = gp[:, :3] / np.linalg.norm(gp[:, :3], axis=1, keepdims=True)
+    R_true = T_wc[:, :3, :3]
+    n_c_true = np.einsum("nji,nj->ni", R_true, n_w_true)  # R_WC^T n_W
+    h_true = np.einsum("ni,ni->n", n_w_true, T_wc[:, :3, 3]) + gp[:, 3] / np.linalg.norm(
+        gp[:, :3], axis=1
+    )
+    # The IMU's own error: the true camera-frame normal rotated by the IMU-derived R_WC.
+    n_w_imu_of_true = np.einsum("nij,nj->ni", tab["R_world_cam"], n_c_true)
+    # Gait phase at each frame (truth on the IMU clock: camera stamp + timeshift).
+    phase = None
+    if truth.gait_phase is not None:
+        tp, ph = truth.gait_phase
+        q = st + round(mount.timeshift_cam_imu_s * 1e9)
+        un = np.unwrap(ph * 2 * np.pi) / (2 * np.pi)
+        phase = np.mod(
+            np.interp(q.astype(np.float64) - tp[0], (tp - tp[0]).astype(np.float64), un), 1.0
+        )
+    return {
+        **tab,
+        "n_w_true": n_w_true,
+        "n_c_true": n_c_true,
+        "h_true": h_true,
+        "visible": vis,
+        "T_wc_true": T_wc,
+        "imu_err_deg": angle_deg(n_w_imu_of_true, n_w_true),
+        "phase": phase,
+    }
+
+
+def metrics(r: dict) -> dict:
+    ok = r["status"] == FrameStatus.OK
+    vis = r["visible"]
+    e_c = angle_deg(r["normal_c"], r["n_c_true"])
+    e_w = angle_deg(r["normal_w"], r["n_w_true"])
+    e_h = np.abs(r["height_m"] - r["h_true"])
+    sel = ok & vis
+
+    def stats(v):
+        v = v[np.isfinite(v)]
+        if not v.size:
+            return None
+        return {
+            "median": float(np.median(v)),
+            "p95": float(np.percentile(v, 95)),
+            "max": float(v.max()),
+        }
+
+    return {
+        "frames": int(ok.size),
+        "visible": int(vis.sum()),
+        "ok_on_visible": float(ok[vis].mean()) if vis.any() else None,
+        "no_plane_on_not_visible": float((r["status"][~vis] == FrameStatus.NO_PLANE).mean())
+        if (~vis).any()
+        else None,
+        "ok_on_not_visible": int((ok & ~vis).sum()),
+        "not_visible": int((~vis).sum()),
+        "invalid_frame": int((r["status"] == FrameStatus.INVALID_FRAME).sum()),
+        "camera_normal_err_deg": stats(e_c[sel]),
+        "world_normal_err_deg": stats(e_w[sel]),
+        "imu_orientation_err_deg": stats(r["imu_err_deg"][sel]),
+        "height_err_mm": stats(1e3 * e_h[sel]),
+        "ms": stats(r["ms"]),
+    }
+
+
+def split_laps(r: dict) -> np.ndarray:
+    """True for frames of the clockwise lap (before the heading's turning point)."""
+    p = r["T_wc_true"][:, :2, 3]
+    # Walking direction from positions 1 s apart (45 fps), unwrapped heading.
+    k = 45
+    d = p[k:] - p[:-k]
+    head = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    head = np.concatenate([np.full(k // 2, head[0]), head, np.full(k - k // 2, head[-1])])
+    # CW lap: the heading falls by ~360 deg; then the U-turn and the CCW lap raise it.
+    turn = int(np.argmin(head))
+    cw = np.zeros(len(p), dtype=bool)
+    cw[:turn] = True
+    return cw
+
+
+def figure28(runs: list[dict], out: Path) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True)
+    bins = np.linspace(0, 1, 26)
+    summary = {}
+    allp, alle, allc = [], [], []
+    for r in runs:
+        ok = (r["status"] == FrameStatus.OK) & np.isfinite(r["normal_w"][:, 0])
+        n = r["normal_w"][ok]
+        mean = n.mean(axis=0)
+        mean /= np.linalg.norm(mean)
+        allp.append(r["phase"][ok])
+        alle.append(np.degrees(np.arccos(np.clip(n @ mean, -1, 1))))
+        allc.append(angle_deg(r["normal_c"][ok], r["n_c_true"][ok]))
+        for j, (c, lab) in enumerate(zip("rgb", "xyz", strict=True)):
+            axes[0].plot(r["phase"][ok] * 100, n[:, j], ".", ms=1.5, color=c, alpha=0.4,
+                         label=f"n_{lab}" if r is runs[0] else None)  # fmt: skip
+    ph, er, ec = np.concatenate(allp), np.concatenate(alle), np.concatenate(allc)
+    idx = np.clip(np.digitize(ph, bins) - 1, 0, len(bins) - 2)
+    mid = 50 * (bins[1:] + bins[:-1])
+    m_e = np.array([er[idx == i].mean() if np.any(idx == i) else np.nan for i in range(len(mid))])
+    s_e = np.array([er[idx == i].std() if np.any(idx == i) else np.nan for i in range(len(mid))])
+    m_c = np.array([ec[idx == i].mean() if np.any(idx == i) else np.nan for i in range(len(mid))])
+    s_c = np.array([ec[idx == i].std() if np.any(idx == i) else np.nan for i in range(len(mid))])
+    axes[0].set_ylabel("world normal n_W")
+    axes[0].legend(loc="center right", markerscale=6)
+    axes[0].set_title("Ground normal across the gait cycle (simulated hallway walks)")
+    axes[1].plot(ph * 100, er, ".", ms=1.0, color="0.6")
+    axes[1].plot(mid, m_e, "k-", lw=2, label="mean")
+    axes[1].fill_between(mid, m_e - s_e, m_e + s_e, color="k", alpha=0.15, label="+- 1 std")
+    axes[1].set_ylabel("angle to mean n_W [deg]")
+    axes[1].legend(loc="upper right")
+    axes[1].text(0.01, 0.95, "dissertation: std of inclination ~4 deg at heel strike (0%),\n"
+                 "~3.5 deg at push-off (60%), lower elsewhere", transform=axes[1].transAxes,
+                 va="top", fontsize=8)  # fmt: skip
+    axes[2].plot(ph * 100, ec, ".", ms=1.0, color="0.6")
+    axes[2].plot(mid, m_c, "b-", lw=2, label="mean")
+    axes[2].fill_between(mid, m_c - s_c, m_c + s_c, color="b", alpha=0.15)
+    axes[2].set_ylabel("camera-frame error\nvs truth [deg]")
+    axes[2].set_xlabel("gait phase [%] (0 = heel strike)")
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    summary["angle_to_mean_deg_by_phase"] = {
+        f"{m:.0f}": [float(a), float(b)] for m, a, b in zip(mid, m_e, s_e, strict=True)
+    }
+    summary["angle_to_mean_deg"] = {"mean": float(er.mean()), "std": float(er.std())}
+    summary["camera_err_deg"] = {"mean": float(ec.mean()), "std": float(ec.std())}
+    return summary
+
+
+def table4(runs: list[dict]) -> list[dict]:
+    rows = []
+    for i, r in enumerate(runs):
+        cw = split_laps(r)
+        ok = (r["status"] == FrameStatus.OK) & np.isfinite(r["incl_x_deg"])
+        for lap, sel in (("CW", cw), ("CCW", ~cw)):
+            m = ok & sel
+            ix, iy = r["incl_x_deg"][m], r["incl_y_deg"][m]
+            subj = SUBJECTS[i] if i < len(SUBJECTS) else str(i + 1)
+            ref = TABLE4.get((subj, lap))
+            rows.append({
+                "subject": subj, "lap": lap, "frames": int(m.sum()),
+                "incl_x": [float(ix.mean()), float(ix.std())],
+                "incl_y": [float(iy.mean()), float(iy.std())],
+                "dissertation_x": list(ref[:2]) if ref else None,
+                "dissertation_y": list(ref[2:]) if ref else None,
+            })  # fmt: skip
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--work",
+        type=Path,
+        default=Path("/tmp/vdga_eval_ground"),
+        help="simulated recordings (cached)",
+    )
+    ap.add_argument(
+        "--out", type=Path, default=Path("docs/ground_eval"), help="figures and results.json"
+    )
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds of each accuracy walk")
+    ap.add_argument(
+        "--subjects", type=int, default=3, help="hallway trials (seeds) for Fig. 28 / Table 4"
+    )
+    ap.add_argument(
+        "--hallway-s",
+        type=float,
+        default=0.0,
+        help="hallway length, s (0 = whole course: CW + CCW lap)",
+    )
+    ap.add_argument(
+        "--dissertation", action="store_true", help="also evaluate GroundConfig.dissertation()"
+    )
+    a = ap.parse_args(argv)
+    a.work.mkdir(parents=True, exist_ok=True)
+    a.out.mkdir(parents=True, exist_ok=True)
+    from vdga.ground import GroundConfig
+
+    configs = {"default": GroundConfig()}
+    if a.dissertation:
+        configs["dissertation"] = GroundConfig.dissertation()
+    results: dict = {"accuracy": {}}
+    for terrain in ("level", "ramp:6", "clutter", "stairs"):
+        path = simulate(a.work, terrain, a.duration, 1)
+        for cname, cfg in configs.items():
+            m = metrics(run(path, cfg))
+            results["accuracy"][f"{terrain}/{cname}"] = m
+            c, w, h = m["camera_normal_err_deg"], m["world_normal_err_deg"], m["height_err_mm"]
+            print(
+                f"{terrain:8s} {cname:12s} frames {m['frames']:5d} visible {m['visible']:5d} "
+                f"ok|vis {m['ok_on_visible']:.3f} no_plane|not-vis {m['no_plane_on_not_visible'] if m['no_plane_on_not_visible'] is not None else float('nan'):.3f} "
+                f"cam err med {c['median']:.3f} p95 {c['p95']:.3f} | world err med {w['median']:.3f} "
+                f"p95 {w['p95']:.3f} (IMU alone med {m['imu_orientation_err_deg']['median']:.3f}) | "
+                f"h err med {h['median']:.2f} mm | {m['ms']['median']:.2f} ms",
+                flush=True,
+            )
+    hall = [simulate(a.work, "hallway", a.hallway_s or None, s) for s in range(1, a.subjects + 1)]
+    hruns = [run(p) for p in hall]
+    for i, r in enumerate(hruns):
+        m = metrics(r)
+        results["accuracy"][f"hallway_s{i + 1}/default"] = m
+        print(
+            f"hallway s{i + 1}: cam err med {m['camera_normal_err_deg']['median']:.3f} p95 {m['camera_normal_err_deg']['p95']:.3f}, world err med {m['world_normal_err_deg']['median']:.3f}, ok|vis {m['ok_on_visible']:.3f}, no_plane|not-vis {m['no_plane_on_not_visible']}"
+        )
+    results["figure28"] = figure28(hruns, a.out / "fig28_normal_across_gait.png")
+    results["table4"] = table4(hruns)
+    print("\nTable 4 (simulated | dissertation), inclination mean +- std [deg]")
+    for row in results["table4"]:
+        dx, dy = row["dissertation_x"], row["dissertation_y"]
+        print(
+            f"  {row['subject']:4s} {row['lap']:4s} x {row['incl_x'][0]:6.2f} +- {row['incl_x'][1]:4.2f}  "
+            f"y {row['incl_y'][0]:6.2f} +- {row['incl_y'][1]:4.2f}   |  "
+            + (f"x {dx[0]:6.2f} +- {dx[1]:4.2f}  y {dy[0]:6.2f} +- {dy[1]:4.2f}" if dx else "")
+        )
+    (a.out / "results.json").write_text(json.dumps(results, indent=2))
+    print(f"\nwrote {a.out / 'results.json'} and {a.out / 'fig28_normal_across_gait.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
