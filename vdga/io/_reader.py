@@ -312,7 +312,8 @@ class Recording:
         differ for CameraInfo: ``K`` vs ``k``). Topics not in the file are skipped.
         """
         reader = self._check_open()
-        conns = [c for c in reader.connections if c.topic in set(topics)]
+        wanted = set(topics)
+        conns = [c for c in reader.connections if c.topic in wanted]
         if not conns:
             return
         it = reader.messages(connections=conns)
