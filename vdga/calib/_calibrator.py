@@ -307,7 +307,7 @@ class CameraImuCalibrator(MountCalibrator):
             problem.auto_weights(x0, cfg.orientation_weight)
         self.weights_ = (problem.w_q, problem.w_g, problem.w_a)
         x, cov = problem.solve(x0, free)
-        std = np.sqrt(np.clip(np.diag(cov), 0, None))
+        std = cfg.std_scale * np.sqrt(np.clip(np.diag(cov), 0, None))
         identified = std[_P] <= cfg.max_lever_arm_std_m
         if not identified.all():
             names = ", ".join(_AXES[k] for k in np.flatnonzero(~identified))
@@ -439,6 +439,7 @@ class _Problem:
         self.R_cs0, self.R_wl0, self.cfg = R_cs0, R_wl0, cfg
         self.w_q, self.w_g, self.w_a = cfg.weights if cfg.weights is not None else (1.0, 1.0, 1.0)
         self._cache: dict[float, object] = {}
+        self.rate_hz = 1.0 / float(np.median(np.diff(t_imu)))
         self.n_terms = 9 if R_ws_meas is not None else 6
 
     # Rotations are perturbed on the left, so their parameters are small angles about the
@@ -518,10 +519,11 @@ class _Problem:
             f_scale=self.cfg.loss_scale,
             method="trf",
             diff_step=1e-7,
-            xtol=1e-10,
-            ftol=1e-10,
-            max_nfev=200,
+            xtol=1e-9,
+            ftol=1e-9,
+            max_nfev=100,
         )
+        logger.debug("least_squares: %d evaluations, %s", res.nfev, res.message)
         x = x0.copy()
         x[free] = res.x
         cov = np.zeros((_NPAR, _NPAR))
@@ -549,7 +551,7 @@ class _Problem:
         scores = np.einsum("ikn,ik->in", J.reshape(m, self.n_terms, n), r.reshape(m, self.n_terms))
         H = J.T @ J
         S = scores.T @ scores
-        lags = 40
+        lags = int(self.cfg.hac_window_s * self.rate_hz)
         for lag in range(1, lags + 1):
             c = scores[:-lag].T @ scores[lag:]
             S += (1 - lag / (lags + 1)) * (c + c.T)

@@ -52,13 +52,23 @@ class CalibrationConfig:
         Estimate a constant gyro bias (frame S).
     estimate_orientation_lag : bool
         Estimate the extra delay of the IMU's fused orientation relative to its raw gyro.
+    hac_window_s : float
+        Window of the Newey-West estimate of the parameter covariance: residuals closer in
+        time than this are treated as correlated (camera pose errors vary slowly with the
+        pose, so they are correlated over a good part of a second).
+    std_scale : float
+        Factor applied to the Newey-West standard deviations: on simulated sequences with a
+        known mount the errors divided by the raw estimates had an RMS of 1.55 (rotation),
+        1.1 (time offset), 1.3 (lever arm), so the reported 1-sigma is scaled by 1.5.
     max_rotation_std_deg : float
-        A rotation axis whose 1-sigma uncertainty exceeds this gets a warning.
+        A rotation axis whose 1-sigma uncertainty exceeds this gets a warning (default: a
+        third of the 0.1 deg target).
     max_lever_arm_std_m : float
         A lever-arm component whose 1-sigma uncertainty exceeds this is "unidentified": it is
-        held at its prior (0, or the input mount's) instead of reported.
+        reported as its prior (0, or the input mount's) instead of a meaningless value
+        (default: a third of 5 mm).
     max_timeshift_std_s : float
-        A time offset with larger 1-sigma uncertainty gets a warning.
+        A time offset with larger 1-sigma uncertainty gets a warning (a third of 1 ms).
     min_rate_ratio : float
         Warn when the RMS angular rate about one camera axis is below this fraction of the
         largest axis's (weak excitation).
@@ -78,9 +88,11 @@ class CalibrationConfig:
     loss_scale: float = 3.0
     estimate_gyro_bias: bool = True
     estimate_orientation_lag: bool = True
-    max_rotation_std_deg: float = 0.05
-    max_lever_arm_std_m: float = 0.002
-    max_timeshift_std_s: float = 0.0005
+    hac_window_s: float = 1.0
+    std_scale: float = 1.5
+    max_rotation_std_deg: float = 0.033
+    max_lever_arm_std_m: float = 0.0017
+    max_timeshift_std_s: float = 0.00033
     min_rate_ratio: float = 0.15
 
     def __post_init__(self) -> None:

@@ -197,13 +197,14 @@ def estimate_board_poses(
     n_views: int | None = None,
     max_reprojection_px: float = 1.0,
     outlier_mad: float = 6.0,
+    max_jump_deg: float | None = 30.0,
 ) -> BoardPoses:
     """Board pose of every detection (``solvePnP``: IPPE, then Levenberg-Marquardt refinement).
 
     Detections are rejected when the pose's RMS reprojection error exceeds
     ``max_reprojection_px`` or the median by more than ``outlier_mad`` robust standard
-    deviations, when the board is behind the camera, or when the pose jumps by more than
-    30 degrees from both of its neighbours (a wrongly ordered grid).
+    deviations, when the board is behind the camera, or when the pose of a frame of a video
+    jumps by more than ``max_jump_deg`` from both of its neighbours (a wrongly ordered grid).
 
     Parameters
     ----------
@@ -214,6 +215,11 @@ def estimate_board_poses(
     target : CheckerboardTarget
     n_views : int, optional
         Views examined in total (for the statistics), default N.
+    max_reprojection_px, outlier_mad : float
+        Rejection thresholds (see :class:`CalibrationConfig`).
+    max_jump_deg : float or None
+        Rejection of isolated pose jumps between consecutive frames; None for views that are
+        not a video (e.g. still calibration photos).
 
     Returns
     -------
@@ -246,12 +252,12 @@ def estimate_board_poses(
         keep &= rms <= med + outlier_mad * mad
     # A grid read in the wrong order gives a pose far from both neighbours in time.
     idx = np.flatnonzero(keep)
-    if idx.size >= 3:
+    if max_jump_deg is not None and idx.size >= 3:
         R = Rotation.from_rotvec(rvecs[idx])
         step = np.degrees((R[1:] * R[:-1].inv()).magnitude())
         jump_prev = np.r_[0.0, step]
         jump_next = np.r_[step, 0.0]
-        bad = (jump_prev > 30.0) & (jump_next > 30.0)
+        bad = (jump_prev > max_jump_deg) & (jump_next > max_jump_deg)
         keep[idx[bad]] = False
     n_rej = int(n_det - keep.sum())
     if n_rej:

@@ -304,34 +304,34 @@ class CalibrationSequence:
         j = np.floor(Y / tg.row_spacing_m).astype(int)
         inside = (i >= -1) & (i < tg.cols) & (j >= -1) & (j < tg.rows)
         dark = inside & ((i + j) % 2 == 0)  # the square at (0, 0)-(1, 1) corners is dark
-        tex = np.where(dark, 35.0, 205.0).astype(np.float32)
-        alpha = np.ones_like(tex) if c.board_in_view else np.zeros_like(tex)
-        self.texture = np.dstack([tex * alpha, alpha])  # premultiplied
+        tex = np.where(dark, 35, 205).astype(np.uint8)
+        alpha = np.full_like(tex, 255 if c.board_in_view else 0)
+        # Premultiplied, uint8 (warping uint8 is several times faster than float).
+        self.texture = np.dstack([tex if c.board_in_view else np.zeros_like(tex), alpha])
         # Homography texture pixel -> board metres (x, y, 1).
         self.S_tex = np.array(
             [[1 / ppm, 0, 0.5 / ppm - margin - tg.col_spacing_m],
              [0, 1 / ppm, 0.5 / ppm - margin - tg.row_spacing_m],
              [0, 0, 1]]
         )  # fmt: skip
-        # The undistorted canvas (supersampled, with a border so barrel distortion stays
-        # inside it) and the fixed distortion map from the final pixels into it.
+        # The undistorted, supersampled canvas (just big enough for the barrel-distorted
+        # field of view) and the fixed distortion map from the final pixels into it.
         cam = self.camera
-        self.pad = pad = 0.35
-        self.canvas_w = round(c.width * ss * (1 + 2 * pad))
-        self.canvas_h = round(c.height * ss * (1 + 2 * pad))
-        ox, oy = c.width * ss * pad, c.height * ss * pad
+        uu, vv = np.meshgrid(np.arange(c.width * ss), np.arange(c.height * ss))
+        pix = np.stack([(uu + 0.5) / ss - 0.5, (vv + 0.5) / ss - 0.5], axis=-1).reshape(-1, 1, 2)
+        und = cv2.undistortPoints(pix.astype(np.float64), cam.K, cam.dist_array).reshape(-1, 2)
+        mx = cam.fx * ss * und[:, 0] + (cam.cx + 0.5) * ss - 0.5
+        my = cam.fy * ss * und[:, 1] + (cam.cy + 0.5) * ss - 0.5
+        ox, oy = 2.0 - np.floor(mx.min()), 2.0 - np.floor(my.min())
+        self.canvas_w = int(np.ceil(mx.max() + ox)) + 3
+        self.canvas_h = int(np.ceil(my.max() + oy)) + 3
         self.K_canvas = np.array(
             [[cam.fx * ss, 0, (cam.cx + 0.5) * ss - 0.5 + ox],
              [0, cam.fy * ss, (cam.cy + 0.5) * ss - 0.5 + oy],
              [0, 0, 1]]
         )  # fmt: skip
-        uu, vv = np.meshgrid(np.arange(c.width * ss), np.arange(c.height * ss))
-        pix = np.stack([(uu + 0.5) / ss - 0.5, (vv + 0.5) / ss - 0.5], axis=-1).reshape(-1, 1, 2)
-        und = cv2.undistortPoints(pix.astype(np.float64), cam.K, cam.dist_array).reshape(-1, 2)
-        mx = self.K_canvas[0, 0] * und[:, 0] + self.K_canvas[0, 2]
-        my = self.K_canvas[1, 1] * und[:, 1] + self.K_canvas[1, 2]
-        self.map_x = mx.reshape(uu.shape).astype(np.float32)
-        self.map_y = my.reshape(uu.shape).astype(np.float32)
+        self.map_x = (mx + ox).reshape(uu.shape).astype(np.float32)
+        self.map_y = (my + oy).reshape(uu.shape).astype(np.float32)
         # Background: a wall with an amplitude gradient and vignetting (ToF illumination).
         yy, xx = np.mgrid[0 : c.height, 0 : c.width].astype(np.float32)
         rr = ((xx - cam.cx) / c.width) ** 2 + ((yy - cam.cy) / c.height) ** 2
@@ -353,7 +353,8 @@ class CalibrationSequence:
         )  # fmt: skip
         big = cv2.remap(warped, self.map_x, self.map_y, cv2.INTER_LINEAR)
         small = cv2.resize(big, (c.width, c.height), interpolation=cv2.INTER_AREA)
-        a = small[..., 1]
+        small = small.astype(np.float32)
+        a = small[..., 1] / 255.0
         img = (small[..., 0] + (1.0 - a) * self.wall) * self.vignette
         if c.blur_sigma_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), c.blur_sigma_px)
