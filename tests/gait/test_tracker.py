@@ -11,13 +11,25 @@ def test_locks_to_cadence_and_smooths_noise():
     f_true = 1.0 + 0.1 * np.sin(2 * np.pi * t / 20.0)
     phase = np.cumsum(f_true) * 0.01 % 1.0
     noisy = (phase + rng.normal(0, 0.04, t.size)) % 1.0
-    ph, f = track_phase(
-        np.rint(t * 1e9).astype(np.int64), phase_to_phasor(noisy), TrackerConfig(cadence0_hz=0.8)
-    )
+    # a slow loop for heavy white noise (4% of the cycle per sample)
+    cfg = TrackerConfig(gain_phase=6.0, gain_cadence=4.0, cadence0_hz=0.8)
+    ph, f = track_phase(np.rint(t * 1e9).astype(np.int64), phase_to_phasor(noisy), cfg)
     late = t > 5.0
     e_raw = wrap_phase_error(noisy[late], phase[late])
     e_trk = wrap_phase_error(ph[late], phase[late])
     assert np.sqrt(np.mean(e_trk**2)) < 0.5 * np.sqrt(np.mean(e_raw**2))
+    assert np.median(np.abs(f[late] - f_true[late])) < 0.03
+
+
+def test_default_loop_follows_cadence_changes():
+    rng = np.random.default_rng(1)
+    t = np.arange(0.0, 30.0, 0.01)
+    f_true = 1.0 + 0.15 * np.sin(2 * np.pi * t / 6.0)
+    phase = np.cumsum(f_true) * 0.01 % 1.0
+    noisy = (phase + rng.normal(0, 0.01, t.size)) % 1.0
+    ph, f = track_phase(np.rint(t * 1e9).astype(np.int64), phase_to_phasor(noisy))
+    late = t > 3.0
+    assert np.sqrt(np.mean(wrap_phase_error(ph[late], phase[late]) ** 2)) < 0.01
     assert np.median(np.abs(f[late] - f_true[late])) < 0.03
 
 
