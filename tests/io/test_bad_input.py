@@ -367,3 +367,34 @@ def test_closed_recording(tmp_path):
         pass
     with pytest.raises(RecordingError, match="closed"):
         rec.read_imu()
+
+
+@pytest.mark.parametrize("name", ["r.bag", "r.mcap", "r_ros2"])
+def test_fuzzed_files_never_leak_other_exceptions(tmp_path, name):
+    """Truncations and byte flips anywhere: every failure is a one-line RecordingError."""
+    src = _good(tmp_path / ("src_" + name), n=8)
+    f = src if src.is_file() else next(src.glob("*.db3"))
+    data = f.read_bytes()
+    rng = np.random.default_rng(11)
+    cases = [data[:k] for k in rng.integers(1, len(data), 12)]
+    for k in rng.integers(0, len(data) - 8, 24):
+        b = bytearray(data)
+        b[k : k + 8] = bytes(x ^ 0xFF for x in b[k : k + 8])
+        cases.append(bytes(b))
+    failures = 0
+    for i, content in enumerate(cases):
+        q = tmp_path / f"case{i}_{name}"
+        if src.is_dir():
+            shutil.copytree(src, q)
+            (q / f.name).write_bytes(content)
+        else:
+            q.write_bytes(content)
+        try:
+            with open_recording(q) as rec:
+                list(rec.stream())
+                rec.read_imu()
+                inspect_recording(rec)
+        except RecordingError as exc:
+            failures += 1
+            assert "\n" not in str(exc) and str(q) in str(exc)
+    assert failures >= 12  # at least every truncation is detected

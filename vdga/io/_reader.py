@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from vdga._errors import RecordingError
+from vdga._errors import RecordingError, VdgaError
 from vdga.geometry import PinholeCamera
 from vdga.io._decode import decode_camera_info, decode_depth, decode_intensity, header_ns
 from vdga.io._series import ImuSeries, StampedArray, TruthSeries
@@ -55,6 +55,9 @@ def _rosbags_errors() -> tuple[type[BaseException], ...]:
     errs: list[type[BaseException]] = [
         AnyReaderError, ReaderError1, ReaderError2, SerdeError, TypesysError,
         sqlite3.Error, struct.error, EOFError, UnicodeDecodeError,
+        # What rosbags' parsers raise on corrupt bytes (found by fuzzing: an assert on the
+        # index/record time, a length too large for an index, bad enum/array values).
+        AssertionError, OverflowError, ValueError, IndexError, KeyError,
     ]  # fmt: skip
     with contextlib.suppress(ImportError):  # rosbags' sqlite3 back-end (optional in rosbags)
         import apsw
@@ -68,8 +71,8 @@ def _rosbags_errors() -> tuple[type[BaseException], ...]:
 
 
 def _describe(exc: BaseException) -> str:
-    text = " ".join(str(a) for a in exc.args) if exc.args else type(exc).__name__
-    text = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+    text = " ".join(str(a) for a in exc.args).strip()
+    text = text.splitlines()[0] if text else f"{type(exc).__name__} while parsing"
     low = text.lower()
     if "index" in low and ("damaged" in low or "header could not" in low):
         return (
@@ -88,7 +91,7 @@ def _mapped(path: Path, topic: str | None = None) -> Iterator[None]:
     """Turn rosbags' and its back-ends' exceptions into one-line RecordingErrors."""
     try:
         yield
-    except RecordingError:
+    except VdgaError:
         raise
     except _rosbags_errors() as exc:
         raise RecordingError(path, _describe(exc), topic=topic) from exc
