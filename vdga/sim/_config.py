@@ -52,7 +52,7 @@ class FootConfig:
     height_m: float = 0.09
     ankle_x_m: float = 0.06
     ankle_z_m: float = 0.08
-    toe_pivot_x_m: float = 0.17
+    toe_pivot_x_m: float = 0.22
     heel_back_m: float = 0.02
     albedo: float = 0.25
 
@@ -87,7 +87,9 @@ class GaitConfig:
     heel_strike_foot_deg, toe_off_foot_deg : float
         Sole angle to the surface at heel strike (toe up, +) and at toe-off (heel up, -).
     swing_clearance_m : float
-        Extra ankle lift at mid-swing on top of the straight swing path.
+        Extra knee (and so ankle) lift in early swing on top of the smooth swing path.
+    swing_dorsiflexion_deg : float
+        Ankle dorsiflexion reached in early swing (toe clearance).
     step_width_m : float
         Lateral offset of the instrumented foot from the walking path (to the right).
     axial_rotation_deg, frontal_rotation_deg : float
@@ -96,6 +98,8 @@ class GaitConfig:
     impact_accel_m_s2, impact_freq_hz, impact_decay_s : float
         Heel-strike transient: a damped oscillation of the shank along its axis with this
         peak acceleration, frequency and decay time (soft-tissue and shoe response).
+    shank_length_m : float
+        Ankle to knee joint centre.
     stride_jitter : float
         Relative random variation of the template amplitude from stride to stride.
     turn_radius_m : float
@@ -114,15 +118,17 @@ class GaitConfig:
     foot_flat_phase: float = 0.10
     heel_off_phase: float = 0.36
     heel_strike_foot_deg: float = 15.0
-    toe_off_foot_deg: float = -60.0
-    swing_clearance_m: float = 0.04
+    toe_off_foot_deg: float = -55.0
+    swing_clearance_m: float = 0.07
+    swing_dorsiflexion_deg: float = 8.0
     step_width_m: float = 0.09
-    axial_rotation_deg: float = 7.0
-    frontal_rotation_deg: float = 4.0
-    impact_accel_m_s2: float = 30.0
-    impact_freq_hz: float = 18.0
-    impact_decay_s: float = 0.025
+    axial_rotation_deg: float = 10.0
+    frontal_rotation_deg: float = 5.0
+    impact_accel_m_s2: float = 45.0
+    impact_freq_hz: float = 20.0
+    impact_decay_s: float = 0.012
     stride_jitter: float = 0.04
+    shank_length_m: float = 0.42
     turn_radius_m: float = 0.6
     foot: FootConfig = field(default_factory=FootConfig)
 
@@ -150,9 +156,9 @@ class MountSimConfig:
         on the IMU clock (34.9 ms).
     """
 
-    camera_height_m: float = 0.30
+    camera_height_m: float = 0.28
     camera_forward_m: float = 0.06
-    camera_pitch_deg: float = 42.0
+    camera_pitch_deg: float = 48.0
     q_cs_xyzw: tuple[float, float, float, float] = (-0.0123, 0.9997, 0.0213, 0.0016)
     p_cam_imu_m: tuple[float, float, float] = (0.0, 0.03, -0.02)
     timeshift_cam_imu_s: float = 0.0349

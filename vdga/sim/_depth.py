@@ -89,6 +89,7 @@ class DepthRenderer:
         self._rays_c = rays
         self._ray_norm_flat = np.linalg.norm(rays, axis=1)
         self._ray_norm = self._ray_norm_flat.reshape(camera.height, camera.width)
+        self._ray_buf = np.empty((len(rays), 6), dtype=np.float32)  # reused by every cast
         if moving is not None:
             lo, hi = moving.vertices.min(axis=0), moving.vertices.max(axis=0)
             self._moving_corners = np.array(
@@ -99,7 +100,7 @@ class DepthRenderer:
     def _cast(self, scene, origin: np.ndarray, dirs: np.ndarray):
         import open3d as o3d
 
-        r = np.empty((len(dirs), 6), dtype=np.float32)
+        r = self._ray_buf[: len(dirs)]
         r[:, :3] = origin
         r[:, 3:] = dirs
         out = scene.cast_rays(o3d.core.Tensor(r), nthreads=self.config.raycast_threads)

@@ -10,8 +10,9 @@ Model
 - Stance (phase < toe-off): the foot rolls over three rockers without sliding -- about the
   heel contact (heel strike to foot flat), flat, then about the metatarsal pivot (heel off to
   toe-off). The ankle follows from the foot; the shank rotates about the ankle.
-- Swing: the ankle moves on a quintic Hermite path from its toe-off state (position,
-  velocity, acceleration) to the next heel-strike state, plus a clearance bump; C2 throughout.
+- Swing: the knee moves on a quintic Hermite path from its toe-off state (position,
+  velocity, acceleration) to the next heel-strike state, plus a clearance bump; the ankle
+  hangs from it along the shank; C2 throughout.
 - Shank orientation: ``R_WK = Rz(yaw) Ry(-(slope + theta)) Rx(frontal) Rz(axial)`` with shank
   frame K (x forward, y left, z up from ankle to knee) and theta the template's sagittal angle
   (positive: ankle ahead of knee).
@@ -216,11 +217,15 @@ class WalkKinematics:
         b_hs, b_to = np.radians(g.heel_strike_foot_deg), np.radians(g.toe_off_foot_deg)
         beta = np.zeros_like(u)
         heel = u < g.foot_flat_phase
-        beta[heel] = b_hs * (1.0 - _smoothstep(u[heel] / g.foot_flat_phase))
+        # Foot slap: rotating fast at contact (the ankle moves forward and down about the
+        # heel), landing softly at foot flat: 1 - (1 - v)^3 has zero rate and curvature at v = 1.
+        v_h = u[heel] / g.foot_flat_phase
+        beta[heel] = b_hs * (1.0 - v_h) ** 3
         toe = u >= g.heel_off_phase
         v = np.clip((u[toe] - g.heel_off_phase) / (g.toe_off_phase - g.heel_off_phase), 0.0, None)
-        # Ease-in from flat (C1 at heel off) and still rolling at toe-off.
-        beta[toe] = b_to * (1.0 - np.cos(0.5 * np.pi * v))
+        # Ease-in from flat (C2 at heel off: no jump in acceleration) and still rolling at
+        # toe-off (rate 2 b_to / duration).
+        beta[toe] = b_to * (2.0 * v**3 - v**4)
         pivot_x = np.where(toe, g.foot.toe_pivot_x_m, 0.0)
         return beta, pivot_x, toe
 
@@ -244,27 +249,55 @@ class WalkKinematics:
         return Rotation.from_euler("ZY", np.column_stack([self.yaw[k_idx], -self.slope[k_idx]]))
 
     # -- swing ---------------------------------------------------------------------------------
+    def _rotation(self, t: np.ndarray) -> Rotation:
+        """Shank orientation R_WK at times t (N,) (no transient)."""
+        Phi = self.phase(t)
+        k_abs = np.floor(Phi).astype(int)
+        u = Phi - k_abs
+        swing = u >= self.gait.toe_off_phase
+        theta, yaw, slope, axial, frontal = self._angles(t, Phi, k_abs - self.k0, u, swing)
+        return self._compose(yaw, slope, theta, frontal, axial)
+
+    @staticmethod
+    def _compose(yaw, slope, theta, frontal, axial) -> Rotation:
+        return Rotation.from_euler("ZYX", np.column_stack([yaw, -(slope + theta), frontal])) * (
+            Rotation.from_rotvec(
+                np.column_stack([np.zeros_like(axial), np.zeros_like(axial), axial])
+            )
+        )
+
+    def _stance_knee(self, k_idx: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Knee (N, 3) of stride k's stance model at times t: ankle + R_WK (0, 0, L)."""
+        u = self.phase(t) - (k_idx + self.k0)
+        ankle = self._stance_ankle(k_idx, u)[0]
+        return ankle + self._rotation(t).apply([0.0, 0.0, self.gait.shank_length_m])
+
     def _prepare_swing(self) -> None:
-        """Quintic Hermite coefficients of the ankle from toe-off k to heel strike k+1."""
+        """Quintic Hermite coefficients of the knee from toe-off k to heel strike k+1.
+
+        The knee is the smooth, proximal point of the swinging shank: it moves on a C2 path
+        matching the stance model's position, velocity and acceleration at both ends, and the
+        ankle hangs from it along the template-driven shank (ankle = knee - R_WK (0, 0, L)).
+        """
         n = len(self.t_hs) - 1
         k = np.arange(n)
         g = self.gait
         h = 1e-3
-        u_to = np.full(n, g.toe_off_phase)
-        # State at toe-off from the stance model (phase-rate from the cadence process).
         t0 = self.t_to[:n]
-        f0 = self.cadence(t0)
-        pts = [self._stance_ankle(k, u_to + d * h * f0)[0] for d in (-1, 0, 1)]
-        p0 = pts[1]
-        v0 = (pts[2] - pts[0]) / (2 * h)
-        a0 = (pts[2] - 2 * pts[1] + pts[0]) / h**2
-        # State at the next heel strike: the ankle rests on the heel (smoothstep rocker).
-        p1 = self._stance_ankle(k + 1, np.zeros(n))[0]
         t1 = self.t_hs[1 : n + 1]
+        q = [self._stance_knee(k, t0 + d * h) for d in (-1, 0, 1)]
+        p0 = q[1]
+        v0 = (q[2] - q[0]) / (2 * h)
+        a0 = (q[2] - 2 * q[1] + q[0]) / h**2
+        # One-sided differences into the next stance (its heel rocker).
+        q = [self._stance_knee(k + 1, t1 + d * h) for d in range(4)]
+        p1 = q[0]
+        v1 = (-3 * q[0] + 4 * q[1] - q[2]) / (2 * h)
+        a1 = (2 * q[0] - 5 * q[1] + 4 * q[2] - q[3]) / h**2
         D = (t1 - t0)[:, None]
         # Hermite in normalised time s in [0, 1]: derivatives scale with D.
         P0, V0, A0 = p0, v0 * D, a0 * D**2
-        P1, V1, A1 = p1, np.zeros_like(p1), np.zeros_like(p1)
+        P1, V1, A1 = p1, v1 * D, a1 * D**2
         c0, c1, c2 = P0, V0, 0.5 * A0
         c3 = 10 * (P1 - P0) - 6 * V0 - 4 * V1 - 1.5 * A0 + 0.5 * A1
         c4 = -15 * (P1 - P0) + 8 * V0 + 7 * V1 + 1.5 * A0 - A1
@@ -279,6 +312,19 @@ class WalkKinematics:
         self.yaw = np.concatenate(
             [[self.yaw[0]], self.yaw[0] + np.cumsum(np.angle(np.exp(1j * np.diff(self.yaw))))]
         )
+
+    def _impact_shape(self, tau: np.ndarray) -> np.ndarray:
+        """Displacement of the heel-strike transient per unit peak acceleration, metres:
+        ``(tau/td)^2 exp(-tau/td) sin(w tau)``, C2 at contact (no jerk spike), normalised so
+        that its second derivative peaks at 1 m/s^2."""
+        g = self.gait
+        w, td = 2 * np.pi * g.impact_freq_hz, g.impact_decay_s
+        if not hasattr(self, "_impact_norm"):
+            x = np.linspace(0.0, 10 * td, 20001)
+            d = (x / td) ** 2 * np.exp(-x / td) * np.sin(w * x)
+            self._impact_norm = 1.0 / np.abs(np.gradient(np.gradient(d, x), x)).max()
+        tau = np.maximum(tau, 0.0)
+        return self._impact_norm * (tau / td) ** 2 * np.exp(-tau / td) * np.sin(w * tau)
 
     # -- orientation templates ------------------------------------------------------------------
     def _jitter(self, Phi: np.ndarray) -> np.ndarray:
@@ -335,8 +381,14 @@ class WalkKinematics:
             s = (t[swing] - self.t_to[ks]) / (self.t_hs[ks + 1] - self.t_to[ks])
             s = np.clip(s, 0.0, 1.0)
             powers = s[:, None] ** np.arange(6)  # (m, 6)
-            pos = np.einsum("mj,mjd->md", powers, self._swing_coef[ks])
-            pos[:, 2] += self._clearance[ks] * 64.0 * s**3 * (1.0 - s) ** 3
+            knee = np.einsum("mj,mjd->md", powers, self._swing_coef[ks])
+            # Lift over the swing (toe clearance); 64 s^3 (1 - s)^3 keeps position, velocity
+            # and acceleration at both ends.
+            knee[:, 2] += self._clearance[ks] * 64.0 * s**3 * (1.0 - s) ** 3
+            R_sw = self._compose(
+                yaw[swing], slope[swing], theta[swing], frontal[swing], axial[swing]
+            )
+            pos = knee - R_sw.apply([0.0, 0.0, g.shank_length_m])
             ankle[swing] = pos
             # Foot: ankle angle moves from its toe-off to its heel-strike value.
             b_to, b_hs = np.radians(g.toe_off_foot_deg), np.radians(g.heel_strike_foot_deg)
@@ -346,25 +398,20 @@ class WalkKinematics:
                 + (1.0 + jit_to) * self.template.angle(np.array([g.toe_off_phase]))[0]
             )
             ank_to, ank_hs = b_to - th_to, b_hs - np.radians(g.heel_strike_shank_deg)
-            ank = (
-                ank_to
-                + _smoothstep(s) * (ank_hs - ank_to)
-                + np.radians(15.0) * np.sin(np.pi * s) ** 2
+            # Quick dorsiflexion after toe-off (toe clearance), then to the heel-strike angle.
+            dorsi = np.radians(g.swing_dorsiflexion_deg)
+            early = s < 0.3
+            ank = np.where(
+                early,
+                ank_to + _smoothstep(s / 0.3) * (dorsi - ank_to),
+                dorsi + _smoothstep((s - 0.3) / 0.7) * (ank_hs - dorsi),
             )
             beta[swing] = theta[swing] + ank
         # Heel-strike transient along the shank axis (only the latest contact matters).
         tau = t - self.t_hs[k_idx]
         w = 2 * np.pi * g.impact_freq_hz
-        # The onset factor keeps the velocity continuous at contact (no infinite jerk spike).
-        onset = 1.0 - np.exp(-tau / 0.003)
-        bump = (
-            (g.impact_accel_m_s2 / w**2) * onset * np.exp(-tau / g.impact_decay_s) * np.sin(w * tau)
-        )
-        R_shank = Rotation.from_euler(
-            "ZYX", np.column_stack([yaw, -(slope + theta), frontal])
-        ) * Rotation.from_rotvec(
-            np.column_stack([np.zeros_like(axial), np.zeros_like(axial), axial])
-        )
+        bump = g.impact_accel_m_s2 * self._impact_shape(tau)
+        R_shank = self._compose(yaw, slope, theta, frontal, axial)
         axis = R_shank.apply(np.array([0.0, 0.0, 1.0]))
         ankle = ankle + bump[:, None] * axis
         R_foot = Rotation.from_euler("ZY", np.column_stack([yaw, -(slope + beta)]))

@@ -34,7 +34,7 @@ REAL_GYRO_STATS = {"mean": 2.4, "p95": 5.5, "peak": 6.2}
 REAL_ACCEL_STATS = {"mean": 11.2, "p95": 17.6}
 
 _HARMONICS = 6
-_SMOOTHING = 1e-7
+_SMOOTHING = 3e-9
 
 
 def _basis(phase: np.ndarray, order: int) -> np.ndarray:
