@@ -398,3 +398,31 @@ def test_fuzzed_files_never_leak_other_exceptions(tmp_path, name):
             failures += 1
             assert "\n" not in str(exc) and str(q) in str(exc)
     assert failures >= 12  # at least every truncation is detected
+
+
+def test_unset_and_offset_header_stamps_and_fsr_range_are_reported(tmp_path):
+    p = tmp_path / "r.bag"
+    with RecordingWriter(p) as w:
+        for i in range(5):
+            log = T0 + i * 10_000_000
+            # IMU clock 2.5 s ahead of the logger; the first depth frame's stamp is unset.
+            w.write_imu(log + 2_500_000_000, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81], log_ns=log)
+            w.write_depth(0 if i == 0 else log, np.ones((H, W), np.float32), log_ns=log)
+            w.write_heel_pressure(log, 5.0 if i == 2 else 1.0)
+    with open_recording(p) as rec:
+        rep = inspect_recording(rec)
+    imu, depth, fsr = (rep["topics"][t] for t in ("/imu", "/depth", "/heel_pressure"))
+    assert imu["median_stamp_minus_log_s"] == pytest.approx(2.5)
+    assert imu["zero_stamps"] == 0 and depth["zero_stamps"] == 1
+    assert depth["median_stamp_minus_log_s"] == 0.0
+    assert fsr["out_of_range"] == 1 and fsr["max_v"] == 5.0
+    assert (
+        "/imu: header stamps are +2.500 s from the log time (median); is the sensor clock synchronised?"
+        in rep["warnings"]
+    )
+    assert "/depth: 1 messages with an unset (zero) header stamp" in rep["warnings"]
+    assert (
+        "/heel_pressure: 1 heel-pressure samples outside the ADC range 0-3.3 V (kept)"
+        in rep["warnings"]
+    )
+    assert not any(w.startswith("/depth: header stamps are") for w in rep["warnings"])

@@ -13,10 +13,14 @@ from vdga.io._reader import Recording
 from vdga.io._topics import MSGTYPES
 from vdga.records import StreamKind
 
-__all__ = ["GAP_FACTOR", "inspect_recording"]
+__all__ = ["FSR_RANGE_V", "GAP_FACTOR", "STAMP_OFFSET_WARN_S", "inspect_recording"]
 
 #: A gap is reported when consecutive stamps are more than this many median periods apart.
 GAP_FACTOR = 3.0
+#: Header stamps further than this from the log time (median, seconds) are reported.
+STAMP_OFFSET_WARN_S = 1.0
+#: Range of the FSR divider voltage read by the device's 12-bit ADC (DESIGN.md), volts.
+FSR_RANGE_V = (0.0, 3.3)
 
 _IMAGE_KINDS = {StreamKind.DEPTH: DEPTH_ENCODINGS, StreamKind.INTENSITY: INTENSITY_ENCODINGS}
 
@@ -32,6 +36,7 @@ class _TopicStats:
         self.sizes: dict[str, int] = {}
         self.size_mismatch = 0
         self.nonfinite = 0
+        self.out_of_range = 0
         self.camera_errors: dict[str, int] = {}
         self.vmin = np.inf
         self.vmax = -np.inf
@@ -134,6 +139,8 @@ def inspect_recording(
                     s.nonfinite += 1
                 else:
                     s.vmin, s.vmax = min(s.vmin, v), max(s.vmax, v)
+                    if not FSR_RANGE_V[0] <= v <= FSR_RANGE_V[1]:
+                        s.out_of_range += 1
             else:
                 stamp = header_ns(msg)
                 s.stamped = True
@@ -178,6 +185,20 @@ def inspect_recording(
             **st,
         }
         name = s.kind.value if s.kind else topic
+        if s.stamped and s.n:
+            # Unset header stamps (0) and header clocks far from the logger's are the usual
+            # driver faults; both break camera-IMU alignment silently.
+            zero = int(np.count_nonzero(t == 0))
+            offset_s = float(np.median(t - s.log_ns[: s.n]) / 1e9)
+            entry["zero_stamps"] = zero
+            entry["median_stamp_minus_log_s"] = offset_s
+            if zero:
+                warnings.append(f"{topic}: {zero} messages with an unset (zero) header stamp")
+            if abs(offset_s) > STAMP_OFFSET_WARN_S and zero < s.n:
+                warnings.append(
+                    f"{topic}: header stamps are {offset_s:+.3f} s from the log time (median); "
+                    "is the sensor clock synchronised?"
+                )
         if st["non_monotonic"]:
             warnings.append(
                 f"{topic}: {st['non_monotonic']} stamps go backwards (kept in file order)"
@@ -217,8 +238,14 @@ def inspect_recording(
             entry["nonfinite"] = s.nonfinite
             entry["min_v"] = float(s.vmin) if np.isfinite(s.vmin) else None
             entry["max_v"] = float(s.vmax) if np.isfinite(s.vmax) else None
+            entry["out_of_range"] = s.out_of_range
             if s.nonfinite:
                 warnings.append(f"{topic}: {s.nonfinite} heel-pressure samples with NaN/inf (kept)")
+            if s.out_of_range:
+                warnings.append(
+                    f"{topic}: {s.out_of_range} heel-pressure samples outside the ADC range "
+                    f"{FSR_RANGE_V[0]:g}-{FSR_RANGE_V[1]:g} V (kept)"
+                )
         if s.camera_errors:
             entry["invalid"] = int(sum(s.camera_errors.values()))
             for reason, c in s.camera_errors.items():
