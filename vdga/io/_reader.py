@@ -233,6 +233,8 @@ class Recording:
                 reader.open()
             except FileNotFoundError as exc:  # rosbags: a ROS2 file listed in metadata.yaml is gone
                 raise RecordingError(self.path, f"missing part of the recording: {exc}") from None
+            except OSError as exc:  # e.g. a storage file without read permission
+                raise RecordingError(self.path, f"cannot read: {exc}") from None
         self._reader = reader
         try:
             self.topics = {
