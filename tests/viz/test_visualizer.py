@@ -202,3 +202,22 @@ def test_unreadable_rrd_is_an_input_error(tmp_path):
         read_rrd_summary(bad)
     with pytest.raises(InputError, match=r"no such \.rrd"):
         read_rrd_summary(tmp_path / "missing.rrd")
+
+
+def test_visual_rate_limit_thins_heavy_visuals_by_sensor_time(tmp_path):
+    frame_ns = T0_NS + np.round(np.arange(45) * 1e9 / 45).astype(np.int64)  # 1 s at 45 fps
+
+    def run(viz):
+        for t in frame_ns:
+            viz.log_depth(int(t), np.ones((4, 5), np.float32))
+            viz.log_cloud(int(t), np.zeros((3, 3)), None)
+            viz.log_plane(int(t), [0.0, 0.0, 1.0], 0.5, _pose())
+            viz.log_camera_pose(int(t), _pose())
+            viz.log_ground_series(int(t), 0.0, 0.0, 0.5)
+
+    s = read_rrd_summary(_write(tmp_path, run, max_visual_rate_hz=15.0))
+    for ent in (Paths.DEPTH, Paths.CLOUD, Paths.PLANE):
+        assert s.rows[ent] == 15, ent  # every 3rd frame
+    assert s.rows[Paths.CAMERA] == s.rows[Paths.HEIGHT] == 45  # never thinned
+    with pytest.raises(InputError, match="max_visual_rate_hz must be > 0"):
+        RerunVisualizer(open_recording_stream()[0], max_visual_rate_hz=0.0)

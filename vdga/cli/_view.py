@@ -10,6 +10,10 @@ import typer
 
 _SAVE_HELP = "Also write the Rerun recording to this .rrd file (works without a display)."
 _SERVE_HELP = "Serve Rerun's web viewer from this process (open the printed address)."
+_RATE_HELP = (
+    "Log images, clouds and the plane patch at most this often (Hz of sensor time; 0 = every "
+    "frame). Poses and all time series are always logged at full rate."
+)
 _CONNECT_HELP = "Send to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy."
 
 
@@ -144,6 +148,7 @@ def register(app: typer.Typer) -> None:
         image_every: int = typer.Option(
             1, "--image-every", min=1, help="Log every n-th depth/intensity image."
         ),
+        max_rate: float = typer.Option(15.0, "--max-rate", min=0.0, help=_RATE_HELP),
         json_out: bool = typer.Option(False, "--json", help="Print the run's counts as JSON."),
     ) -> None:
         """Process a recording and show it in Rerun: depth, cloud with fitted ground, IMU, FSR, phase.
@@ -164,7 +169,9 @@ def register(app: typer.Typer) -> None:
         with BagSource(rec, mount=mount, preload_series=True) as source:
             stream, setup = _open_stream(save, serve, connect, source.name,
                                          Path.cwd() / f"{rec.stem}.rrd")  # fmt: skip
-            viz = RerunVisualizer(stream, image_every=image_every)
+            viz = RerunVisualizer(
+                stream, image_every=image_every, max_visual_rate_hz=max_rate or None
+            )
             stats = run_stream(source, viz, ground=ground, progress=_progress(show))
             viz.close()
         _finish(stats, setup, stream, json_out, show, serve)
@@ -198,6 +205,7 @@ def register(app: typer.Typer) -> None:
         image_every: int = typer.Option(
             1, "--image-every", min=1, help="Log every n-th depth/intensity image."
         ),
+        max_rate: float = typer.Option(15.0, "--max-rate", min=0.0, help=_RATE_HELP),
         json_out: bool = typer.Option(
             False, "--json", help="Print frame, drop and latency counts as JSON."
         ),
@@ -224,7 +232,9 @@ def register(app: typer.Typer) -> None:
         show = sys.stderr.isatty() and not json_out
         with src:
             stream, setup = _open_stream(save, serve, connect, src.name, Path.cwd() / "live.rrd")
-            viz = RerunVisualizer(stream, image_every=image_every)
+            viz = RerunVisualizer(
+                stream, image_every=image_every, max_visual_rate_hz=max_rate or None
+            )
             stats = run_stream(
                 src, viz,
                 realtime=realtime and not camera_live,

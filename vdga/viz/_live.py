@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from vdga._errors import InputError
 from vdga._log import logger
@@ -316,35 +315,47 @@ def parse_source(spec: str, **kw: Any) -> Source:
 
 
 class _Orientation:
-    """R_WS at a query time from the IMU samples seen so far (slerp between neighbours).
+    """Camera orientation R_WC at camera stamps from the IMU samples seen so far.
 
-    Keeps a bounded history (a few seconds at 100 Hz): frames query times near the newest
-    samples; a query past the newest sample takes the newest (no extrapolation).
+    Holds either a whole recording's IMU series (``vdga view``) or a bounded history of the
+    newest samples (live). Each query interpolates between the two samples that bracket it
+    (:func:`vdga.geometry.camera_orientation` on a window of them: one frame's cost does not
+    grow with the recording). A query past the newest sample takes the newest one, up to
+    ``max_age_s``; beyond that (or before any sample) there is no orientation.
     """
 
-    def __init__(self, maxlen: int = 512) -> None:
-        self._t: deque[int] = deque(maxlen=maxlen)
-        self._q: deque[np.ndarray] = deque(maxlen=maxlen)
+    def __init__(self, maxlen: int = 1024, max_age_s: float = 0.1) -> None:
+        self.maxlen = maxlen
+        self.max_age_ns = int(max_age_s * NS_PER_S)
+        self._t = np.zeros(0, np.int64)
+        self._q = np.zeros((0, 4))
 
     def extend(self, t: np.ndarray, quat_xyzw: np.ndarray) -> None:
-        ok = np.all(np.isfinite(quat_xyzw), axis=1) & (np.linalg.norm(quat_xyzw, axis=1) > 0.5)
-        for ti, qi in zip(t[ok], quat_xyzw[ok], strict=True):
-            if self._t and ti <= self._t[-1]:
-                continue
-            self._t.append(int(ti))
-            self._q.append(qi)
+        """Append samples (stamps increasing; non-finite or repeated ones are skipped)."""
+        t = np.asarray(t, np.int64)
+        q = np.asarray(quat_xyzw, np.float64)
+        ok = np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 0.5)
+        t, q = t[ok], q[ok]
+        if self._t.size:
+            newer = t > self._t[-1]
+            t, q = t[newer], q[newer]
+        if t.size:
+            self._t = np.concatenate([self._t, t])[-self.maxlen :]
+            self._q = np.concatenate([self._q, q])[-self.maxlen :]
 
-    def at(self, t_ns: int) -> Rotation | None:
-        if not self._t:
+    def R_WC(self, cam_stamp_ns: int, mount: MountCalibration) -> np.ndarray | None:
+        from vdga.geometry import camera_orientation
+
+        t = self._t
+        if t.size == 0:
             return None
-        t = np.fromiter(self._t, np.int64, len(self._t))
-        if t_ns >= t[-1] or len(t) == 1:
-            return Rotation.from_quat(self._q[-1])
-        if t_ns <= t[0]:
-            return Rotation.from_quat(self._q[0])
-        k = int(np.searchsorted(t, t_ns, side="right"))
-        pair = Rotation.from_quat(np.stack([self._q[k - 1], self._q[k]]))
-        return Slerp(t[k - 1 : k + 1].astype(np.float64), pair)([float(t_ns)])[0]
+        q_ns = cam_stamp_ns + round(mount.timeshift_cam_imu_s * NS_PER_S)
+        if q_ns < t[0] - self.max_age_ns or q_ns > t[-1] + self.max_age_ns:
+            return None
+        k = int(np.searchsorted(t, q_ns))
+        lo, hi = max(k - 1, 0), min(k + 1, t.size)
+        R, _ = camera_orientation(t[lo:hi], self._q[lo:hi], cam_stamp_ns, mount)
+        return R.as_matrix()
 
 
 # -- the loop ----------------------------------------------------------------------------
@@ -467,19 +478,16 @@ class _Processor:
         self.mount = mount
         self.stats = stats
         self.orientation = _Orientation()
-        self.shift_ns = round(mount.timeshift_cam_imu_s * NS_PER_S) if mount else 0
-        self.R_SC = mount.R_imu_cam.as_matrix() if mount is not None else None
         self.est = None
         if ground:
             from vdga.ground import NormalRansacGround
 
             self.est = NormalRansacGround(random_state=0)
         self.truth_pose = truth.camera_pose if truth is not None else None
-        self._slerp = None
-        if imu_series is not None and len(imu_series[0]) >= 2:
-            t, q = imu_series[0], imu_series[3]
-            self._imu_t = t
-            self._slerp = Slerp(t.astype(np.float64), Rotation.from_quat(q))
+        if imu_series is not None:
+            # The whole recording's series: no history bound.
+            self.orientation = _Orientation(maxlen=len(imu_series[0]) + 1)
+            self.orientation.extend(imu_series[0], imu_series[3])
         if camera is not None:
             viz.log_camera(camera)
         # Bounded: a live session may run for hours.
@@ -508,17 +516,9 @@ class _Processor:
 
     def _R_WC(self, stamp_ns: int) -> np.ndarray | None:
         """Camera orientation in W at a camera stamp: IMU orientation through the mount."""
-        if self.R_SC is None:
+        if self.mount is None:
             return None
-        q = stamp_ns + self.shift_ns
-        if self._slerp is not None:
-            q = min(max(q, int(self._imu_t[0])), int(self._imu_t[-1]))
-            R_WS = self._slerp([float(q)])[0]
-        else:
-            R_WS = self.orientation.at(q)
-            if R_WS is None:
-                return None
-        return R_WS.as_matrix() @ self.R_SC
+        return self.orientation.R_WC(stamp_ns, self.mount)
 
     def _truth_T(self, stamp_ns: int) -> np.ndarray | None:
         if self.truth_pose is None or len(self.truth_pose.stamp_ns) == 0:

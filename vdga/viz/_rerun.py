@@ -100,6 +100,10 @@ class RerunVisualizer:
     image_every : int, default 1
         Log every n-th depth/intensity image (clouds, poses and series are not thinned).
         Images dominate a ``.rrd``'s size (224 x 171 float32 = 150 kB a frame).
+    max_visual_rate_hz : float, optional
+        Log depth, intensity, cloud and plane patch at most this often in sensor time (e.g.
+        15 Hz: every 3rd frame of a 45 fps camera); poses and every time series stay at full
+        rate. Rate-based, so a caller's own thinning does not compound with it. None: no limit.
     flush_samples : int, default 2000
         Send a series' buffer once it holds this many samples.
     flush_interval_s : float, default 0.5
@@ -113,6 +117,7 @@ class RerunVisualizer:
         recording: rr.RecordingStream,
         *,
         image_every: int = 1,
+        max_visual_rate_hz: float | None = None,
         flush_samples: int = 2000,
         flush_interval_s: float = 0.5,
         plane_size_m: float = 1.0,
@@ -124,7 +129,14 @@ class RerunVisualizer:
         if image_every < 1:
             raise InputError(f"image_every must be >= 1, got {image_every}")
         self.recording = recording
+        if max_visual_rate_hz is not None and not max_visual_rate_hz > 0:
+            raise InputError(f"max_visual_rate_hz must be > 0, got {max_visual_rate_hz}")
         self.image_every = int(image_every)
+        self.max_visual_rate_hz = max_visual_rate_hz
+        self._min_gap_ns = (
+            0 if max_visual_rate_hz is None else int(1e9 / max_visual_rate_hz) - 1_000_000
+        )  # 1 ms slack: 45 fps stamps with jitter still give every 3rd frame at 15 Hz
+        self._last_visual: dict[str, int] = {}
         self.flush_samples = int(flush_samples)
         self.flush_interval_s = float(flush_interval_s)
         self.plane_size_m = float(plane_size_m)
@@ -168,6 +180,16 @@ class RerunVisualizer:
             static=True,
         )  # fmt: skip
 
+    def _due(self, kind: str, stamp_ns: int) -> bool:
+        """Whether a heavy visual of this kind is logged at this stamp (rate limit)."""
+        if self._min_gap_ns <= 0:
+            return True
+        last = self._last_visual.get(kind)
+        if last is not None and 0 <= stamp_ns - last < self._min_gap_ns:
+            return False
+        self._last_visual[kind] = int(stamp_ns)
+        return True
+
     def _set_time(self, stamp_ns: int) -> None:
         self.recording.set_time(TIMELINE, timestamp=_time(stamp_ns))
 
@@ -197,7 +219,7 @@ class RerunVisualizer:
             z-depth in metres, NaN = invalid (shown as no data: Rerun's invalid depth is 0).
         """
         self._n_depth += 1
-        if (self._n_depth - 1) % self.image_every:
+        if (self._n_depth - 1) % self.image_every or not self._due("depth", stamp_ns):
             return
         d = np.asarray(depth_m, dtype=np.float32)
         if d.ndim != 2:
@@ -208,7 +230,7 @@ class RerunVisualizer:
     def log_intensity(self, stamp_ns: int, img: np.ndarray) -> None:
         """Log an amplitude image, shape (H, W), uint8 or uint16."""
         self._n_intensity += 1
-        if (self._n_intensity - 1) % self.image_every:
+        if (self._n_intensity - 1) % self.image_every or not self._due("intensity", stamp_ns):
             return
         img = np.asarray(img)
         if img.ndim != 2:
@@ -236,6 +258,8 @@ class RerunVisualizer:
         inlier_mask : ndarray of bool, shape (N,), optional
             Plane inliers; all grey when None.
         """
+        if not self._due("cloud", stamp_ns):
+            return
         p = np.asarray(points_c, dtype=np.float32).reshape(-1, 3)
         colors = np.broadcast_to(_OUTLIER_RGB, p.shape).copy()
         if inlier_mask is not None:
@@ -268,6 +292,8 @@ class RerunVisualizer:
         T_world_cam : ndarray, shape (4, 4)
             Camera pose at ``stamp_ns``.
         """
+        if not self._due("plane", stamp_ns):
+            return
         n = np.asarray(normal_w, dtype=np.float64).reshape(3)
         T = np.asarray(T_world_cam, dtype=np.float64)
         self._set_time(stamp_ns)
