@@ -232,3 +232,20 @@ def test_writer_rejects_bad_values(tmp_path, call, match):
 
     with RecordingWriter(tmp_path / "w.bag") as w, pytest.raises(InputError, match=match):
         call(w)
+
+
+@pytest.mark.parametrize(("name", "storage"), FORMATS, ids=[f[0] for f in FORMATS])
+def test_reader_returns_log_time_order_even_if_written_out_of_order(tmp_path, name, storage):
+    p = tmp_path / name
+    logs = [5, 1, 3, 2, 4, 0]
+    with RecordingWriter(p, storage=storage) as w:
+        for i, k in enumerate(logs):
+            w.write_imu(T0 + i, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81], log_ns=T0 + k * 1000)
+            w.write_heel_pressure(T0 + k * 1000 + 1, 1.0)
+    with open_recording(p) as rec:
+        got = [(type(r).__name__, r.stamp_ns - T0) for r in rec.stream()]
+    by_log = sorted(range(len(logs)), key=lambda i: logs[i])
+    want = []
+    for i in by_log:
+        want += [("ImuSample", i), ("HeelPressureSample", logs[i] * 1000 + 1)]
+    assert got == want
