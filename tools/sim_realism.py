@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 from pathlib import Path
 
@@ -47,7 +48,7 @@ def _per_stride(t: np.ndarray, x: np.ndarray, hs: np.ndarray, n: int = 101) -> n
     """Each stride (heel strike to heel strike) resampled to n phase points: (strides, n, ...)."""
     x = x.reshape(len(x), -1)
     out = []
-    for a, b in zip(hs[:-1], hs[1:], strict=True):
+    for a, b in itertools.pairwise(hs):
         if b - a > 2.5:
             continue
         ph = np.linspace(a, b, n)

@@ -119,7 +119,7 @@ class GaitConfig:
     heel_off_phase: float = 0.36
     heel_strike_foot_deg: float = 15.0
     toe_off_foot_deg: float = -55.0
-    swing_clearance_m: float = 0.07
+    swing_clearance_m: float = 0.09
     swing_dorsiflexion_deg: float = 8.0
     step_width_m: float = 0.09
     axial_rotation_deg: float = 10.0

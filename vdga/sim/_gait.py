@@ -409,7 +409,6 @@ class WalkKinematics:
             beta[swing] = theta[swing] + ank
         # Heel-strike transient along the shank axis (only the latest contact matters).
         tau = t - self.t_hs[k_idx]
-        w = 2 * np.pi * g.impact_freq_hz
         bump = g.impact_accel_m_s2 * self._impact_shape(tau)
         R_shank = self._compose(yaw, slope, theta, frontal, axial)
         axis = R_shank.apply(np.array([0.0, 0.0, 1.0]))
