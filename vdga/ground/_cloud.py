@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 from vdga.geometry import PinholeCamera
 from vdga.ground._config import GroundConfig
@@ -84,6 +85,11 @@ class VoxelGrid:
         self.voffsets = (o[:, 0] + self.dims[0] * (o[:, 1] + self.dims[1] * o[:, 2])).astype(
             np.int64
         )
+        # Look-up tables key -> index, kept at -1 between frames: each frame sets and then
+        # resets only its own entries (refilling 40k entries per frame costs more than the
+        # rest of the voxel stage). Not thread-safe: one grid per estimator instance.
+        self.vlut = np.full(self.size, -1, dtype=np.int64)
+        self.clut = np.full(self.csize, -1, dtype=np.int64)
 
 
 @dataclass
@@ -201,14 +207,17 @@ def voxelize(depth: np.ndarray, scale: float, grid: VoxelGrid, config: GroundCon
     counts_all = np.bincount(key, minlength=grid.size)
     keys = np.flatnonzero(counts_all > 0)  # ~4x faster than on the ints
     m = keys.size
-    lut = np.empty(grid.size, dtype=np.int64)
+    lut = grid.vlut
     lut[keys] = np.arange(m)
-    inv = lut[key]
-    counts = counts_all[keys].astype(np.float64)
-    cx = np.bincount(inv, x, m) / counts
-    cy = np.bincount(inv, y, m) / counts
-    cz = np.bincount(inv, z, m) / counts
-    normals, curvature = _normals(keys, cx, cy, cz, grid)
+    try:
+        inv = lut[key]
+        counts = counts_all[keys].astype(np.float64)
+        cx = np.bincount(inv, x, m) / counts
+        cy = np.bincount(inv, y, m) / counts
+        cz = np.bincount(inv, z, m) / counts
+        normals, curvature = _normals(keys, cx, cy, cz, grid)
+    finally:
+        lut[keys] = -1
     return VoxelCloud(n, keys, counts, np.stack([cx, cy, cz], 1), normals, curvature)
 
 
@@ -227,30 +236,35 @@ def _normals(keys, cx, cy, cz, grid: VoxelGrid):
     mx, my, mz = cx.mean(), cy.mean(), cz.mean()
     px, py, pz = cx - mx, cy - my, cz - mz
     if f == 1:
-        # Cells are voxels: each voxel is its own cell (keys are unique, so ckey is too).
-        cell_keys, vcell = ckey, None
+        # Cells are voxels, and grid.vlut already maps their keys (set by voxelize).
+        lut, cell_keys, vcell = grid.vlut, keys, None
+        offsets = grid.voffsets
         mom = np.stack(
-            [np.ones(m), px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz]
+            [np.ones(m), px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz], 1
         )
     else:
         ccount = np.bincount(ckey, minlength=grid.csize)
         cell_keys = np.flatnonzero(ccount > 0)
-        clut = np.empty(grid.csize, dtype=np.int64)
-        clut[cell_keys] = np.arange(cell_keys.size)
-        vcell = clut[ckey]
+        lut, offsets = grid.clut, grid.coffsets
+        lut[cell_keys] = np.arange(cell_keys.size)
+        vcell = lut[ckey]
         k = cell_keys.size
         w = (px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz)
         mom = np.stack(
-            [ccount[cell_keys].astype(np.float64)] + [np.bincount(vcell, a, k) for a in w]
+            [ccount[cell_keys].astype(np.float64)] + [np.bincount(vcell, a, k) for a in w], 1
         )
     k = cell_keys.size
-    # Neighbourhood sums: gather the 27 neighbour cells through a dense look-up table whose
-    # empty entries point at an all-zero column.
-    lut = np.full(grid.csize, k, dtype=np.int64)
-    lut[cell_keys] = np.arange(k)
-    nb = lut[cell_keys[None, :] + grid.coffsets[:, None]]  # (27, K)
-    ext = np.concatenate([mom, np.zeros((10, 1))], axis=1)
-    s = np.take(ext, nb, axis=1).sum(axis=1)  # (10, K)
+    # Neighbourhood sums as one sparse (K x K) 0/1 matrix times the (K, 10) moments: the
+    # rows' neighbours come from the look-up table at the 27 offsets (-1 = empty cell).
+    nb = lut[cell_keys[:, None] + offsets[None, :]]  # (K, 27)
+    if f != 1:
+        lut[cell_keys] = -1
+    ok = nb >= 0
+    cols = nb[ok]
+    indptr = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(ok.sum(axis=1), out=indptr[1:])
+    adj = csr_matrix((np.ones(cols.size), cols, indptr), shape=(k, k))
+    s = (adj @ mom).T  # (10, K)
     cnt = s[0]
     ex, ey, ez = s[1] / cnt, s[2] / cnt, s[3] / cnt
     a00 = s[4] / cnt - ex * ex

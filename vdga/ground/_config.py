@@ -65,6 +65,10 @@ class GroundConfig:
         Distance threshold of the inlier selections after each refit, metres (tighter than
         ``distance_threshold_m``, so the refit does not lean toward the feet of risers and
         boxes that lie within 50 mm of the floor).
+    kink_angle_deg : float
+        After the refits the inliers are split across their longest in-plane axis; when the
+        two halves' planes differ by more than this (the foot of a ramp, both surfaces inside
+        the band) the half nearer the camera wins. 0 disables.
     min_inliers : int
         Fewer inlier voxels than this -> ``no_plane``.
     min_quality : float
@@ -90,6 +94,13 @@ class GroundConfig:
         direction are rejected.
     seed_previous : bool
         Add the previous frame's plane to the hypotheses (the estimator is stateful).
+    prefer_lowest : bool
+        Among hypotheses parallel to the best one (within ``normal_angle_threshold_deg``)
+        scoring at least ``lowest_min_score_ratio`` of it, take the lowest (largest height):
+        the floor rather than a table top, for room-mounted cameras. Off for the shank camera
+        (going down stairs the lowest tread is not the one under the foot).
+    lowest_min_score_ratio : float
+        See ``prefer_lowest``.
     largest_cluster : bool
         Keep only the largest 26-connected group of inlier voxels (one stair tread, not
         coplanar pieces far apart).
@@ -109,6 +120,7 @@ class GroundConfig:
     refit_iterations: int = 2
     refit_distance_threshold_m: float = 0.02
     refit_max_curvature: float = 1.0
+    kink_angle_deg: float = 2.0
     min_inliers: int = 25
     min_quality: float = 0.25
     min_extent_m: float = 0.15
@@ -121,6 +133,8 @@ class GroundConfig:
     gravity_max_tilt_deg: float = 30.0
     seed_previous: bool = True
     largest_cluster: bool = False
+    prefer_lowest: bool = False
+    lowest_min_score_ratio: float = 0.3
 
     @classmethod
     def dissertation(cls, **overrides) -> GroundConfig:
@@ -162,6 +176,10 @@ class GroundConfig:
             raise ConfigError(
                 "ground needs at least one hypothesis (max_iterations + normal_hypotheses)"
             )
+        if not 0.0 <= self.kink_angle_deg < 90.0:
+            raise ConfigError("ground.kink_angle_deg must be in [0, 90)")
+        if not 0.0 < self.lowest_min_score_ratio <= 1.0:
+            raise ConfigError("ground.lowest_min_score_ratio must be in (0, 1]")
         if not 0.0 <= self.min_quality <= 1.0 or not 0.0 <= self.min_valid_fraction <= 1.0:
             raise ConfigError("ground.min_quality and ground.min_valid_fraction must be in [0, 1]")
         if not 0.0 <= self.min_depth_m < self.crop_m:

@@ -72,8 +72,11 @@ def _inliers(P, N, curv, n, d, config: GroundConfig, cos_thr: float, thr: float 
     return inl, dist
 
 
-def _refit(P, w):
-    """Weighted total-least-squares plane of points P (K, 3) with weights w (K,)."""
+def _refit(P, w, full: bool = False):
+    """Weighted total-least-squares plane of points P (K, 3) with weights w (K,).
+
+    Returns ``(n, d, eigenvalues)`` (and the mean and eigenvectors with ``full``).
+    """
     sw = w.sum()
     mean = (w @ P) / sw
     Q = P - mean
@@ -83,7 +86,34 @@ def _refit(P, w):
     d = -float(n @ mean)
     if d < 0:
         n, d = -n, -d
+    if full:
+        return n, d, lam, mean, vec
     return n, d, lam
+
+
+def _unbend(P, w, sel, config: GroundConfig):
+    """Split the inliers across each in-plane axis; if the two halves' planes differ by more
+    than ``kink_angle_deg`` (a ramp's foot, both surfaces inside the band), return the plane
+    of the half nearer the camera (of the more bent split), else None.
+    """
+    idx = np.flatnonzero(sel)
+    if idx.size < 2 * max(3, config.min_inliers // 2):
+        return None
+    Ps, ws = P[idx], w[idx]
+    _, _, _, mean, vec = _refit(Ps, ws, full=True)
+    best, cos_best = None, np.cos(np.radians(config.kink_angle_deg))
+    for axis in (1, 2):
+        side = (Ps - mean) @ vec[:, axis] > 0
+        if side.sum() < 3 or (~side).sum() < 3:
+            continue
+        na, da, _ = _refit(Ps[side], ws[side])
+        nb, db, _ = _refit(Ps[~side], ws[~side])
+        c = abs(na @ nb)
+        if c < cos_best:
+            cos_best = c
+            near_a = np.linalg.norm(Ps[side].mean(axis=0)) < np.linalg.norm(Ps[~side].mean(axis=0))
+            best = (na, da) if near_a else (nb, db)
+    return best
 
 
 def _largest_cluster(keys: np.ndarray, sel: np.ndarray, grid: VoxelGrid) -> np.ndarray:
@@ -92,13 +122,14 @@ def _largest_cluster(keys: np.ndarray, sel: np.ndarray, grid: VoxelGrid) -> np.n
     k = idx.size
     if k < 2:
         return sel
-    lut = np.full(grid.size, -1, dtype=np.int64)
+    lut = grid.vlut
     kk = keys[idx]
     lut[kk] = np.arange(k)
     # Offsets of half the 26-neighbourhood (the graph is undirected); keys are interior
     # (the grid has a one-voxel border), so the look-ups stay in range.
     half = grid.voffsets[grid.voffsets > 0]
     nb = lut[kk[None, :] + half[:, None]]  # (13, K)
+    lut[kk] = -1
     rows = np.broadcast_to(np.arange(k), nb.shape)
     ok = nb >= 0
     g = coo_matrix((np.ones(int(ok.sum())), (rows[ok], nb[ok])), shape=(k, k))
@@ -170,6 +201,12 @@ def fit_plane(
     best = int(np.argmax(score))
     if score[best] <= 0:
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, "no hypothesis has inliers"), none
+    if config.prefer_lowest:
+        # A room camera sees tables and seats: among well-supported planes parallel to the
+        # best one, take the lowest (farthest below the camera).
+        par = np.abs(n @ n[best]) >= cos_thr
+        good = par & (score >= config.lowest_min_score_ratio * score[best])
+        best = int(np.flatnonzero(good)[np.argmax(d[good])])
     bn, bd = n[best], float(d[best])
     w = cloud.counts
     lam = None
@@ -180,6 +217,20 @@ def fit_plane(
     # Voxels whose neighbourhood bends (edges of steps and boxes) do not enter the refits.
     flat = curv <= config.refit_max_curvature
     for _ in range(config.refit_iterations):
+        if sel.sum() < 3:
+            break
+        bn, bd, lam = _refit(P[sel], w[sel])
+        sel = _inliers(P, N, curv, bn[None, :], np.array([bd]), config, cos_thr, rthr)[0][0]
+        sel &= flat
+    for _ in range(2 if config.kink_angle_deg > 0 else 0):
+        # Up to twice: after one split the re-selected band still reaches across the kink.
+        half = _unbend(P, w, sel, config) if sel.sum() >= 6 else None
+        if half is None:
+            break
+        sel = _inliers(P, N, curv, half[0][None, :], np.array([half[1]]), config, cos_thr, rthr)[0][
+            0
+        ]
+        sel &= flat
         if sel.sum() < 3:
             break
         bn, bd, lam = _refit(P[sel], w[sel])
