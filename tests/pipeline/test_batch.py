@@ -134,8 +134,9 @@ def test_dask_local_cluster_runs_the_same_tasks(study_dir, tmp_path):
     assert s["counts"]["frames_ok"] == 45
 
 
-def test_unreachable_scheduler_is_one_clear_error(study_dir, tmp_path):
+def test_unreachable_scheduler_is_one_clear_error(study_dir, tmp_path, monkeypatch):
     pytest.importorskip("distributed", reason="Dask distributed not installed")
+    monkeypatch.setattr("vdga.pipeline._batch.DASK_CONNECT_TIMEOUT_S", 1.0)
     with pytest.raises(InputError, match="cannot reach the Dask scheduler"):
         process_study(study_dir, tmp_path / "o", config=CFG, scheduler="tcp://127.0.0.1:1")
 

@@ -51,13 +51,13 @@ def test_process_page_and_mount_beside_the_recording(rec, tmp_path, capsys):
     assert "recording" in out and "heel strikes 3" in out and "frames/s" in out
 
 
-def test_process_folder_writes_the_study_table(rec, tmp_path, capsys):
-    bag, _ = rec
+def test_process_folder_writes_the_study_table(tmp_path, capsys):
     d = tmp_path / "study"
     d.mkdir()
     write_walk(d / "x.bag", Walk(duration_s=2.0))
     (d / "y.bag").write_bytes(b"garbage")
     code, out, err = _run(capsys, "process", d, "--out", tmp_path / "r", "--no-rrd", "--jobs", "1")
+    assert "study table" in out
     assert code == 1  # one recording failed: reported, not fatal to the others
     assert "1 of 2 recordings failed" in err
     with open(tmp_path / "r" / "study.csv") as f:

@@ -17,6 +17,7 @@ from vdga.pipeline import PipelineConfig, process_recording, read_marker
 
 WALK = Walk(duration_s=14.0)
 NO_RRD = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False))
+FAST = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False, figures=False))
 
 
 def _rows(path: Path) -> tuple[list[str], list[dict]]:
@@ -102,7 +103,7 @@ def test_summary_reports_counts_truth_metrics_and_the_honest_model(full):
         assert "thesis_pct" in m["by_features"][name]
     assert s["skipped"] == []
     assert s["timing"]["frames_per_s"] > 0
-    assert set(s["timing"]["ms_per_frame_by_stage"]) >= {"ground", "viz", "depth_read"}
+    assert set(s["timing"]["ms_per_frame_by_stage"]) >= {"ground", "viz", "read"}
 
 
 def test_outputs_are_complete_and_say_how_they_were_made(full):
@@ -187,9 +188,9 @@ def test_topic_remap_through_the_config(tmp_path):
     rec, mount = write_walk(
         tmp_path / "w.bag", Walk(duration_s=3.0), topics=TopicMap(depth="/cam/depth")
     )
-    res = process_recording(rec, tmp_path / "a", mount=mount, config=NO_RRD)
+    res = process_recording(rec, tmp_path / "a", mount=mount, config=FAST)
     assert any("no depth frames on /depth" in s for s in res.skipped)
-    cfg = NO_RRD.replace(topics=TopicMap(depth="/cam/depth"))
+    cfg = FAST.replace(topics=TopicMap(depth="/cam/depth"))
     res = process_recording(rec, tmp_path / "b", mount=mount, config=cfg)
     assert res.summary["counts"]["frames_ok"] == 45
 
@@ -205,7 +206,7 @@ def test_gait_model_from_file_is_applied(tmp_path, full):
     walk = GaitWalk("w", imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, imu.quat_xyzw, t, v)
     model = fit_phase_model([walk], features="imu", regressor=PhasorRegressor())
     path = save_model(tmp_path / "model.json", model)
-    res = process_recording(rec, tmp_path / "out", mount=mount, config=NO_RRD, gait_model=path)
+    res = process_recording(rec, tmp_path / "out", mount=mount, config=FAST, gait_model=path)
     pm = res.summary["gait"]["phase_model"]
     assert pm["features"] == "imu"
     assert pm["vs_labels_pct"]["rmse"] < 25.0  # in-sample on a clean periodic walk
@@ -232,9 +233,9 @@ def test_interrupt_leaves_nothing_a_rerun_takes_as_done(tmp_path, monkeypatch):
 
     rec, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=4.0))
     out = tmp_path / "out"
-    process_recording(rec, out, mount=mount, config=NO_RRD)
+    process_recording(rec, out, mount=mount, config=FAST)
     old = read_marker(out)
-    new_cfg = NO_RRD.replace(pipeline=dataclasses.replace(NO_RRD.pipeline, phase_bins=20))
+    new_cfg = FAST.replace(pipeline=dataclasses.replace(FAST.pipeline, phase_bins=20))
     calls = {"n": 0}
     real = NormalRansacGround.estimate
 

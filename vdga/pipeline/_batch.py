@@ -43,6 +43,8 @@ STUDY_COLUMNS = (
 )  # fmt: skip
 
 _SUFFIXES = (".bag", ".mcap")
+#: Seconds to wait for a Dask scheduler before giving up.
+DASK_CONNECT_TIMEOUT_S = 10.0
 
 
 def is_recording(path: Path) -> bool:
@@ -300,7 +302,7 @@ def _run_dask(
             "--scheduler needs Dask distributed: pip install 'vdga[cluster]'"
         ) from None
     try:
-        client = Client(scheduler, timeout="10s", set_as_default=False)
+        client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s", set_as_default=False)
     except OSError as exc:
         raise InputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     try:

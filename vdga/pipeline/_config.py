@@ -34,6 +34,10 @@ class PipelineConfig:
         (IMU, FSR, phase, inclination, height) are always complete. Every Rerun log costs
         0.3-1.7 ms here and a 224x171 depth image is 150 kB, so logging all 45 frames/s would
         cost more than the ground estimate and write 4 GB per 10 minutes.
+    truth_metrics : bool
+        When the recording carries the simulator's ``/truth/...`` topics, compare the ground
+        plane, the heel strikes and the phase labels with them (summary.json ``vs_truth``).
+        Reading the truth is an extra pass over the recording.
     phase_bins : int
         Bins of the gait cycle in the across-the-cycle figures (Figures 26-28).
     gap_factor : float
@@ -49,6 +53,7 @@ class PipelineConfig:
     figures: bool = True
     rrd: bool = True
     viz_frame_rate_hz: float = 5.0
+    truth_metrics: bool = True
     phase_bins: int = 50
     gap_factor: float = 2.0
     progress_every_s: float = 0.2

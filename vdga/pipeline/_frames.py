@@ -42,6 +42,7 @@ class FrameColumns:
 
     def __init__(self, capacity: int = 1024) -> None:
         self.n = 0
+        self._capacity = capacity
         self._cols = {
             k: np.empty((capacity, *shape), dtype) for k, (dtype, shape) in self._SPEC.items()
         }
@@ -51,10 +52,11 @@ class FrameColumns:
             b = np.empty((2 * a.shape[0], *a.shape[1:]), a.dtype)
             b[: self.n] = a[: self.n]
             self._cols[k] = b
+        self._capacity *= 2
 
     def append(self, **values: object) -> int:
         """Add one frame's values (every column); returns its index."""
-        if self.n == len(self._cols["stamp_ns"]):
+        if self.n == self._capacity:
             self._grow()
         i = self.n
         for k, v in values.items():

@@ -35,7 +35,23 @@ from vdga.records import StreamKind
 __all__ = ["ProcessResult", "process_recording"]
 
 #: Depth frames whose orientation is interpolated in one call.
-_BATCH = 32
+_BATCH = 64
+#: A depth frame waits at most this long (newest depth stamp minus its own) for the IMU.
+_LOOKAHEAD_NS = 500_000_000
+_NAN3 = np.full(3, np.nan)
+
+
+class _Columns(FrameColumns):
+    """Growable columns of any spec (the pass's IMU and FSR samples)."""
+
+    def __init__(self, spec: dict, capacity: int = 4096) -> None:
+        self._SPEC = spec
+        super().__init__(capacity)
+
+    def last(self, name: str):
+        return self._cols[name][self.n - 1]
+
+
 _UP_W = np.array([0.0, 0.0, 1.0])
 
 
@@ -219,25 +235,31 @@ class _Run:
             }
             self.counts = counts
             t0 = time.perf_counter()
-            self.imu = self._read_imu(rec) if counts["imu"] else None
-            self.fsr = self._read_fsr(rec) if counts["heel_pressure"] else None
-            self.truth = rec.read_truth()
-            self._tick("read_series", t0)
-            if self.imu is None:
-                self.skip("IMU: no messages on " + cfg.topics.imu)
-            if self.fsr is None:
-                self.skip("FSR: no messages on " + cfg.topics.heel_pressure)
-            self.t0_ns = self._first_stamp()
+            has_truth = any(str(topic).startswith("/truth/") for topic in rec.topics)
+            self.truth = rec.read_truth() if has_truth and cfg.pipeline.truth_metrics else None
+            self._tick("read_truth", t0)
             self.camera = rec.camera or (self.mount.camera if self.mount else None)
+            self.frames = FrameColumns()
             self.viz = self._open_viz()
             try:
-                self.frames = FrameColumns()
+                kinds = set()
+                if counts["imu"]:
+                    kinds.add(StreamKind.IMU)
+                else:
+                    self.skip("IMU: no messages on " + cfg.topics.imu)
+                if counts["heel_pressure"]:
+                    kinds.add(StreamKind.HEEL_PRESSURE)
+                else:
+                    self.skip("FSR: no messages on " + cfg.topics.heel_pressure)
                 if counts["depth"] == 0:
                     self.skip("ground: no depth frames on " + cfg.topics.depth)
                 elif self.camera is None:
                     self.skip("ground: no camera intrinsics (no /cam_info, no mount camera)")
                 else:
-                    self._depth_pass(rec, counts["depth"])
+                    kinds.add(StreamKind.DEPTH)
+                self._pass(rec, kinds, counts["depth"])
+                self.imu = self._finish_imu()
+                self.fsr = self._finish_fsr()
                 self._gait()
                 self._log_series()
             finally:
@@ -247,50 +269,38 @@ class _Run:
         self.timing["total"] = time.perf_counter() - t_start
         return self._write_summary()
 
-    def _first_stamp(self) -> int:
-        """Camera-clock time of the earliest IMU/FSR message (depth refines it later).
-
-        FSR stamps (the bag's log time) are taken to be on the IMU's clock, as the gait area
-        labels IMU samples with them directly.
-        """
-        firsts = []
-        if self.imu is not None and len(self.imu["t"]):
-            firsts.append(int(self.imu["t"][0]) - self.shift_ns)
-        if self.fsr is not None and len(self.fsr["t"]):
-            firsts.append(int(self.fsr["t"][0]) - self.shift_ns)
-        return min(firsts) if firsts else 0
-
     # -- inputs --------------------------------------------------------------------------
 
-    def _read_imu(self, rec) -> dict[str, np.ndarray] | None:
-        imu = rec.read_imu()
-        t = np.asarray(imu.stamp_ns, dtype=np.int64)
-        ok = imu.finite
+    def _finish_imu(self) -> dict[str, np.ndarray] | None:
+        """The IMU series collected by the pass, cleaned for interpolation and features."""
+        if self._imu_buf.n == 0:
+            return None
+        b = self._imu_buf.arrays()
+        t, q, g, a = b["t"], b["quat"], b["gyro"], b["accel"]
+        ok = np.isfinite(q).all(axis=1) & np.isfinite(g).all(axis=1) & np.isfinite(a).all(axis=1)
         self.summary["imu_nonfinite"] = int((~ok).sum())
         # Interpolation needs strictly increasing stamps: sort, drop repeated stamps.
-        order = np.argsort(t[ok], kind="stable")
-        idx = np.flatnonzero(ok)[order]
-        t = t[idx]
-        keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
+        idx = np.flatnonzero(ok)[np.argsort(t[ok], kind="stable")]
+        ts = t[idx]
+        keep = np.concatenate([[True], np.diff(ts) > 0]) if ts.size else np.zeros(0, bool)
         self.summary["imu_duplicate_stamps"] = int((~keep).sum())
         idx = idx[keep]
         if idx.size < 2:
             self.skip("IMU: fewer than 2 usable samples")
             return None
         return {
-            "t": t[keep],
-            "quat": np.asarray(imu.quat_xyzw)[idx],
-            "gyro": np.asarray(imu.gyro_rad_s)[idx],
-            "accel": np.asarray(imu.accel_m_s2)[idx],
-            "stats": _gaps(
-                np.asarray(imu.stamp_ns, dtype=np.int64), self.config.pipeline.gap_factor
-            ),
+            "t": t[idx],
+            "quat": q[idx],
+            "gyro": g[idx],
+            "accel": a[idx],
+            "stats": _gaps(t, self.config.pipeline.gap_factor),
         }
 
-    def _read_fsr(self, rec) -> dict[str, np.ndarray] | None:
-        t, v = rec.read_heel_pressure()
-        t = np.asarray(t, dtype=np.int64)
-        v = np.asarray(v, dtype=np.float64)
+    def _finish_fsr(self) -> dict[str, np.ndarray] | None:
+        if self._fsr_buf.n == 0:
+            return None
+        b = self._fsr_buf.arrays()
+        t, v = b["t"], b["v"]
         stats = _gaps(t, self.config.pipeline.gap_factor)
         ok = np.isfinite(v)
         order = np.argsort(t[ok], kind="stable")
@@ -318,8 +328,7 @@ class _Run:
         stream = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording.stem)
         stream.save(str(self.work / "recording.rrd"))
         self._rr_stream = stream
-        viz = RerunVisualizer(stream)
-        return viz
+        return RerunVisualizer(stream)
 
     def _close_viz(self) -> None:
         self.viz.close()
@@ -328,175 +337,215 @@ class _Run:
             self._rr_stream.disconnect()
             self._rr_stream = None
 
-    # -- depth pass ----------------------------------------------------------------------
+    # -- the pass ------------------------------------------------------------------------
 
     def _orientations(self, stamps_ns: np.ndarray) -> np.ndarray:
         """R_WC (B, 3, 3) of a batch of depth stamps; NaN where the IMU does not cover it.
 
         R_WC = R_WS(t_cam + timeshift) R_SC (DESIGN.md "Ground plane output"), through
-        :func:`vdga.geometry.camera_orientation` (slerp; IMU gaps > 0.1 s are not bridged).
+        :func:`vdga.geometry.camera_orientation` (slerp; IMU gaps > 0.1 s are not bridged),
+        on the IMU samples collected so far.
         """
         out = np.full((len(stamps_ns), 3, 3), np.nan)
-        if self.imu is None or self.mount is None:
+        if self.mount is None or self._imu_buf.n < 2:
             return out
         from vdga.geometry import camera_orientation
 
-        t = self.imu["t"]
+        b = self._imu_buf.arrays()
+        t = b["t"]
         q = stamps_ns + self.shift_ns
-        # Slice the IMU series to the batch's window (one sample of margin each side): the
+        # Slice the IMU series to the batch's window (two samples of margin each side): the
         # interpolation then costs the same on a 10-minute walk as on a 10-second one.
-        lo = max(int(np.searchsorted(t, q.min(), side="right")) - 2, 0)
-        hi = min(int(np.searchsorted(t, q.max(), side="left")) + 2, len(t))
-        if hi - lo < 2:
+        lo = max(int(np.searchsorted(t, q.min(), side="right")) - 3, 0)
+        hi = min(int(np.searchsorted(t, q.max(), side="left")) + 3, len(t))
+        ts, qs = t[lo:hi], b["quat"][lo:hi]
+        fin = np.isfinite(qs).all(axis=1) & (np.linalg.norm(qs, axis=1) > 1e-9)
+        ts, qs = ts[fin], qs[fin]
+        if ts.size < 2:
             return out
-        R_WC, valid = camera_orientation(t[lo:hi], self.imu["quat"][lo:hi], stamps_ns, self.mount)
-        # Outside the IMU's whole range the slice's clamping would extrapolate: not valid.
-        valid &= (q >= t[0]) & (q <= t[-1])
+        R_WC, valid = camera_orientation(ts, qs, stamps_ns, self.mount)
+        # Outside the samples' range the interpolation would clamp (extrapolate): not valid.
+        valid &= (q >= ts.min()) & (q <= ts.max())
         out[valid] = R_WC.as_matrix()[valid]
         return out
 
-    def _depth_pass(self, rec, total: int) -> None:
+    def _pass(self, rec, kinds: set, total: int) -> None:
+        """The one streaming pass: IMU/FSR collected, depth frames estimated as they are ready.
+
+        A depth frame waits (in a short queue) until an IMU sample at or after its instant
+        on the IMU clock has arrived, so that its orientation is interpolated, not
+        extrapolated; frames are estimated in batches (one slerp per batch). The queue holds
+        at most ``_BATCH`` frames plus ``_LOOKAHEAD_NS`` of lookahead: memory stays constant.
+        """
+        from vdga.records import DepthFrame, HeelPressureSample, ImuSample
+
+        self._imu_buf = _Columns({"t": (np.int64, ()), "quat": (np.float64, (4,)),
+                                  "gyro": (np.float64, (3,)), "accel": (np.float64, (3,))})  # fmt: skip
+        self._fsr_buf = _Columns({"t": (np.int64, ()), "v": (np.float64, ())})
+        if StreamKind.DEPTH in kinds:
+            self._start_depth(total)
+        self.t0_ns = None
+        imu_buf, fsr_buf = self._imu_buf, self._fsr_buf
+        pending: list = []
+        wait_imu = StreamKind.IMU in kinds and self.mount is not None
+        shift = self.shift_ns
+        perf = time.perf_counter
+        t_read = 0.0
+        a = perf()
+        for r in rec.stream(kinds):
+            if self.t0_ns is None:
+                self.t0_ns = r.stamp_ns - (0 if isinstance(r, DepthFrame) else shift)
+            if isinstance(r, DepthFrame):
+                pending.append(r)
+            elif isinstance(r, ImuSample):
+                imu_buf.append(
+                    t=r.stamp_ns, quat=r.quat_xyzw, gyro=r.gyro_rad_s, accel=r.accel_m_s2
+                )
+            elif isinstance(r, HeelPressureSample):
+                fsr_buf.append(t=r.stamp_ns, v=r.voltage_v)
+            if len(pending) >= _BATCH:
+                # The batch is ready when its last frame is covered by the IMU (or the IMU is
+                # late by more than the lookahead, e.g. it stopped).
+                f = pending[_BATCH - 1]
+                if (
+                    not wait_imu
+                    or (imu_buf.n and imu_buf.last("t") - shift >= f.stamp_ns)
+                    or pending[-1].stamp_ns - f.stamp_ns > _LOOKAHEAD_NS
+                ):
+                    t_read += perf() - a
+                    self._frames(pending[:_BATCH])
+                    del pending[:_BATCH]
+                    a = perf()
+        t_read += perf() - a
+        if pending:
+            self._frames(pending)
+        if self.t0_ns is None:
+            self.t0_ns = 0
+        # Reading and decoding every streamed message (depth, IMU, FSR) is the "read" stage.
+        self.timing["read"] = t_read
+        if StreamKind.DEPTH in kinds:
+            self._end_depth()
+
+    def _start_depth(self, total: int) -> None:
         from vdga.ground import NormalRansacGround
 
         cfg = self.config
-        est = NormalRansacGround(config=cfg.ground, random_state=0)
+        self._est = NormalRansacGround(config=cfg.ground, random_state=0)
         if self.mount is None:
             self.skip("world frame: no mount calibration (nx, ny, nz and inclinations empty)")
-        elif self.imu is None:
+        elif self.counts["imu"] == 0:
             self.skip("world frame: no IMU orientation (nx, ny, nz and inclinations empty)")
-        camera = self.camera
-        self.viz.log_camera(camera)
-        table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS)
-        frames = self.frames
-        viz = self.viz
+        self.viz.log_camera(self.camera)
+        self._table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS)
         hz = cfg.pipeline.viz_frame_rate_hz
-        viz_period_ns = int(NS_PER_S / hz) if hz > 0 else 0
-        next_viz_ns = -(2**62)
-        n_invalid_exc = 0
-        n_no_orientation = 0
-        t0_ns = None
-        done = 0
+        self._viz_period_ns = int(NS_PER_S / hz) if hz > 0 else 0
+        self._next_viz_ns = -(2**62)
+        self._n_exc = 0
+        self._n_no_orientation = 0
+        self._done = 0
+        self._total = total
+        self._t_pass = time.perf_counter()
+        self._last_report = self._t_pass
+        self._st = dict.fromkeys(("orientation", "ground", "viz", "ground_csv"), 0.0)
+
+    def _frames(self, batch: list) -> None:
+        """Estimate the ground of a batch of depth frames, write their rows, log them."""
         perf = time.perf_counter
-        last_report = perf()
-        t_pass = perf()
-        stream = iter(rec.stream({StreamKind.DEPTH}))
-        batch: list = []
-        exhausted = False
-        t_read = t_ground = t_viz = t_write = t_orient = 0.0
-        while not exhausted:
-            # Read a batch (the reader's decode time is the "read" stage).
-            a = perf()
-            batch.clear()
-            for r in stream:
-                batch.append(r)
-                if len(batch) == _BATCH:
-                    break
+        cfg = self.config
+        st = self._st
+        est, camera, viz, frames = self._est, self.camera, self.viz, self.frames
+        t0_ns = self.t0_ns
+        b = perf()
+        stamps = np.fromiter((r.stamp_ns for r in batch), np.int64, len(batch))
+        R_WC_all = self._orientations(stamps)
+        c = perf()
+        st["orientation"] += c - b
+        rows = []
+        t_ground = t_viz = t_write = 0.0
+        for k, r in enumerate(batch):
+            f0 = perf()
+            R_WC = R_WC_all[k]
+            has_R = R_WC[0, 0] == R_WC[0, 0]  # NaN check, cheap
+            # Gravity (down) in the camera frame: the estimator's horizontal prior.
+            gravity_c = -R_WC[2] if has_R else None
+            try:
+                est.estimate(r.depth_m, camera, gravity_c=gravity_c)
+                plane = est.plane_
+                status = plane.status
+            except InputError as exc:
+                # The estimator's contract is a status, not an exception; keep going.
+                self._n_exc += 1
+                logger.warning("frame %d: %s", r.stamp_ns, exc)
+                plane, status = None, FrameStatus.INVALID_FRAME
+            f1 = perf()
+            ok = status == FrameStatus.OK
+            if ok:
+                n_c = np.asarray(plane.normal_c, dtype=np.float64)
+                h = float(plane.height_m)
+                n_w = R_WC @ n_c if has_R else _NAN3
             else:
-                exhausted = True
-            b = perf()
-            t_read += b - a
-            if not batch:
-                break
-            stamps = np.fromiter((r.stamp_ns for r in batch), np.int64, len(batch))
-            if t0_ns is None:
-                t0_ns = (
-                    min(int(stamps[0]), self.t0_ns) if (self.imu or self.fsr) else int(stamps[0])
-                )
-                self.t0_ns = t0_ns
-            R_WC_all = self._orientations(stamps)
-            c = perf()
-            t_orient += c - b
-            rows = []
-            for k, r in enumerate(batch):
-                f0 = perf()
-                R_WC = R_WC_all[k]
-                has_R = R_WC[0, 0] == R_WC[0, 0]
-                # Gravity (down) in the camera frame: the estimator's horizontal prior.
-                gravity_c = -R_WC[2] if has_R else None
-                try:
-                    est.estimate(r.depth_m, camera, gravity_c=gravity_c)
-                    plane = est.plane_
-                    status = plane.status
-                except InputError as exc:
-                    # The estimator's contract is a status, not an exception; keep going.
-                    n_invalid_exc += 1
-                    logger.warning("frame %d: %s", r.stamp_ns, exc)
-                    plane, status = None, FrameStatus.INVALID_FRAME
-                f1 = perf()
-                ok = status == FrameStatus.OK
-                if ok:
-                    n_c = np.asarray(plane.normal_c, dtype=np.float64)
-                    h = float(plane.height_m)
-                    n_w = R_WC @ n_c if has_R else np.full(3, np.nan)
-                else:
-                    n_c = n_w = np.full(3, np.nan)
-                    h = math.nan
-                if not has_R:
-                    n_no_orientation += 1
-                # The 3-D views (pose, plane patch, depth image, cloud) at most viz_hz of
-                # sensor time: each Rerun log costs 0.3-1.7 ms here; the series are complete.
-                if r.stamp_ns >= next_viz_ns:
-                    next_viz_ns = r.stamp_ns + viz_period_ns
-                    if has_R:
-                        T = np.eye(4)
-                        T[:3, :3] = R_WC
-                        # No odometry here: the camera sits at its height above the origin.
-                        T[2, 3] = h if ok else 0.0
-                        viz.log_camera_pose(r.stamp_ns, T)
-                        viz.log_plane(r.stamp_ns, n_w, h, T)
-                    viz.log_depth(r.stamp_ns, r.depth_m)
-                    if plane is not None:
-                        viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
-                f2 = perf()
-                ix = math.degrees(math.atan2(-n_w[1], n_w[2])) if ok and has_R else math.nan
-                iy = math.degrees(math.atan2(n_w[0], n_w[2])) if ok and has_R else math.nan
-                inl = int(plane.inliers) if plane is not None else 0
-                ratio = float(plane.inlier_ratio) if plane is not None else math.nan
-                quality = (
-                    float(getattr(plane, "quality", math.nan)) if plane is not None else math.nan
-                )
-                ms = (f2 - f0) * 1e3
-                frames.append(
-                    stamp_ns=r.stamp_ns,
-                    status=STATUS_CODES[status],
-                    normal_w=n_w,
-                    normal_c=n_c,
-                    height_m=h,
-                    inliers=inl,
-                    inlier_ratio=ratio,
-                    quality=quality,
-                    ms=ms,
-                )
-                rows.append((
-                    _fmt((r.stamp_ns - t0_ns) / NS_PER_S, 6), r.stamp_ns, status,
-                    _fmt(n_w[0], 6), _fmt(n_w[1], 6), _fmt(n_w[2], 6), _fmt(h, 5),
-                    _fmt(ix, 4), _fmt(iy, 4), inl, _fmt(ratio, 4), _fmt(ms, 3),
-                ))  # fmt: skip
-                done += 1
-                f3 = perf()
-                t_ground += f1 - f0
-                t_viz += f2 - f1
-                t_write += f3 - f2
-            a = perf()
-            table.add_many(rows)
-            t_write += perf() - a
-            if self.progress is not None and (
-                perf() - last_report >= cfg.pipeline.progress_every_s
-            ):
-                last_report = perf()
-                self.progress(done, total, done / max(last_report - t_pass, 1e-9))
+                n_c = n_w = _NAN3
+                h = math.nan
+            if not has_R:
+                self._n_no_orientation += 1
+            # The 3-D views (pose, plane patch, depth image, cloud) at most viz_hz of sensor
+            # time: each Rerun log costs 0.3-1.7 ms here; the series are complete.
+            if r.stamp_ns >= self._next_viz_ns:
+                self._next_viz_ns = r.stamp_ns + self._viz_period_ns
+                if has_R:
+                    T = np.eye(4)
+                    T[:3, :3] = R_WC
+                    # No odometry here: the camera sits at its height above the origin.
+                    T[2, 3] = h if ok else 0.0
+                    viz.log_camera_pose(r.stamp_ns, T)
+                    viz.log_plane(r.stamp_ns, n_w, h, T)
+                viz.log_depth(r.stamp_ns, r.depth_m)
+                if plane is not None:
+                    viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
+            f2 = perf()
+            ix = math.degrees(math.atan2(-n_w[1], n_w[2])) if ok and has_R else math.nan
+            iy = math.degrees(math.atan2(n_w[0], n_w[2])) if ok and has_R else math.nan
+            inl = int(plane.inliers) if plane is not None else 0
+            ratio = float(plane.inlier_ratio) if plane is not None else math.nan
+            quality = float(getattr(plane, "quality", math.nan)) if plane is not None else math.nan
+            ms = (f2 - f0) * 1e3
+            frames.append(
+                stamp_ns=r.stamp_ns, status=STATUS_CODES[status], normal_w=n_w, normal_c=n_c,
+                height_m=h, inliers=inl, inlier_ratio=ratio, quality=quality, ms=ms,
+            )  # fmt: skip
+            rows.append((
+                _fmt((r.stamp_ns - t0_ns) / NS_PER_S, 6), r.stamp_ns, status,
+                _fmt(n_w[0], 6), _fmt(n_w[1], 6), _fmt(n_w[2], 6), _fmt(h, 5),
+                _fmt(ix, 4), _fmt(iy, 4), inl, _fmt(ratio, 4), _fmt(ms, 3),
+            ))  # fmt: skip
+            f3 = perf()
+            t_ground += f1 - f0
+            t_viz += f2 - f1
+            t_write += f3 - f2
         a = perf()
-        table.close()
+        self._table.add_many(rows)
         t_write += perf() - a
-        wall = perf() - t_pass
+        st["ground"] += t_ground
+        st["viz"] += t_viz
+        st["ground_csv"] += t_write
+        self._done += len(batch)
+        now = perf()
+        if self.progress is not None and now - self._last_report >= cfg.pipeline.progress_every_s:
+            self._last_report = now
+            self.progress(self._done, self._total, self._done / max(now - self._t_pass, 1e-9))
+
+    def _end_depth(self) -> None:
+        a = time.perf_counter()
+        self._table.close()
+        self._st["ground_csv"] += time.perf_counter() - a
+        wall = time.perf_counter() - self._t_pass
+        done = self._done
         if self.progress is not None:
-            self.progress(done, total, done / max(wall, 1e-9))
-        self.timing.update(
-            depth_read=t_read, orientation=t_orient, ground=t_ground, viz=t_viz,
-            ground_csv=t_write, depth_pass=wall,
-        )  # fmt: skip
-        self.summary["depth_frames_with_exception"] = n_invalid_exc
-        self.summary["depth_frames_without_orientation"] = n_no_orientation
+            self.progress(done, self._total, done / max(wall, 1e-9))
+        self.timing.update(self._st)
+        self.timing["depth_pass"] = wall
+        self.summary["depth_frames_with_exception"] = self._n_exc
+        self.summary["depth_frames_without_orientation"] = self._n_no_orientation
         if done == 0:
             self.skip("ground: the depth topic has no readable frames")
 
@@ -573,7 +622,7 @@ class _Run:
                 "p95": round(float(np.percentile(fr["ms"], 95)), 4),
             }
             per = {}
-            for k in ("depth_read", "orientation", "ground", "viz", "ground_csv"):
+            for k in ("read", "orientation", "ground", "viz", "ground_csv"):
                 per[k] = round(1e3 * self.timing.get(k, 0.0) / nframes, 4)
             timing["ms_per_frame_by_stage"] = per
         summary = {

@@ -1,0 +1,196 @@
+#!/usr/bin/env python
+"""End-to-end throughput and peak memory of `vdga process` on one core.
+
+Target (issue 8): a 224x171, 45 fps recording processed at >= 450 frames/s (10x real time)
+with peak memory < 500 MB whatever its length, measured on a 10-minute recording.
+
+Each measurement runs in a fresh child process pinned to one CPU (``sched_setaffinity``) with
+the numeric libraries limited to one thread; the child reports its own peak RSS
+(``getrusage``). In the same run, on the same core, two baselines are measured: the decode
+floor (reading the depth frames and nothing else) and the ground estimator alone on the
+first frames. Ratios against them hold on a loaded machine, where absolute numbers do not.
+
+    .venv/bin/python tools/bench_pipeline.py                 # 10-minute + 1-minute walks
+    .venv/bin/python tools/bench_pipeline.py --duration 120 --short 30
+
+The simulated recordings are cached (``--cache``, default /tmp/vdga-bench-cache).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+_CHILD = r"""
+import json, resource, sys, time
+from pathlib import Path
+mode, rec, mount, out, rrd = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5] == "1"
+res = {}
+t0 = time.perf_counter()
+if mode == "process":
+    import dataclasses
+    from vdga.config import VdgaConfig
+    from vdga.pipeline import process_recording
+    cfg = VdgaConfig()
+    cfg = cfg.replace(pipeline=dataclasses.replace(cfg.pipeline, rrd=rrd))
+    r = process_recording(rec, out, mount=mount, config=cfg)
+    res["summary_timing"] = r.summary["timing"]
+    res["frames"] = r.summary["counts"]["depth"]
+    res["duration_s"] = r.summary["duration_s"]
+elif mode == "decode":
+    from vdga.io import open_recording
+    from vdga.records import StreamKind
+    n = 0
+    with open_recording(rec) as f:
+        for _ in f.stream({StreamKind.DEPTH}):
+            n += 1
+    res["frames"] = n
+elif mode == "ground":
+    import numpy as np
+    from vdga.geometry import camera_orientation
+    from vdga.ground import NormalRansacGround
+    from vdga.io import open_recording, read_mount
+    from vdga.records import StreamKind
+    m = read_mount(mount)
+    n_max = int(out)
+    with open_recording(rec) as f:
+        cam = f.camera or m.camera
+        imu = f.read_imu()
+        frames = []
+        for r in f.stream({StreamKind.DEPTH}):
+            frames.append(r)
+            if len(frames) >= n_max:
+                break
+    R, _ = camera_orientation(imu.stamp_ns, imu.quat_xyzw, np.array([r.stamp_ns for r in frames]), m)
+    g = -R.as_matrix()[:, 2, :]
+    est = NormalRansacGround(random_state=0)
+    t0 = time.perf_counter()
+    for r, gc in zip(frames, g):
+        est.estimate(r.depth_m, cam, gravity_c=gc)
+    res["frames"] = len(frames)
+res["wall_s"] = time.perf_counter() - t0
+res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+print("RESULT " + json.dumps(res))
+"""
+
+_ONE_THREAD = {
+    k: "1"
+    for k in (
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+        "NUMEXPR_NUM_THREADS",
+        "NUMBA_NUM_THREADS",
+        "VECLIB_MAXIMUM_THREADS",
+    )
+}
+
+
+def child(cpu: int, *args: str) -> dict:
+    env = dict(os.environ, **_ONE_THREAD)
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        preexec_fn=lambda: os.sched_setaffinity(0, {cpu}),
+        check=False,
+    )
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    raise SystemExit(f"child failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+
+
+def recording(cache: Path, duration_s: float) -> tuple[Path, Path]:
+    from vdga.sim import WalkConfig, simulate_walk
+
+    cache.mkdir(parents=True, exist_ok=True)
+    path = cache / f"hallway_{duration_s:g}s.bag"
+    mount = cache / f"hallway_{duration_s:g}s.mount.yaml"
+    if not (path.exists() and mount.exists()):
+        print(f"simulating {duration_s:g} s of hallway walking -> {path} (cached for next time)")
+        t0 = time.perf_counter()
+        tmp = cache / f".partial_{duration_s:g}s.bag"
+        for p in (tmp, tmp.with_name(tmp.stem + ".mount.yaml")):
+            p.unlink(missing_ok=True)
+        simulate_walk(tmp, WalkConfig(terrain="hallway", duration_s=duration_s, seed=1))
+        os.replace(tmp.with_name(tmp.stem + ".mount.yaml"), mount)
+        os.replace(tmp, path)
+        print(f"  {time.perf_counter() - t0:.0f} s")
+    return path, mount
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--duration", type=float, default=600.0, help="long recording, seconds")
+    ap.add_argument("--short", type=float, default=60.0, help="short recording (memory vs length)")
+    ap.add_argument("--cache", type=Path, default=Path("/tmp/vdga-bench-cache"))
+    ap.add_argument("--cpu", type=int, default=None, help="CPU to pin to (default: the last)")
+    ap.add_argument("--ground-frames", type=int, default=2000, help="frames of the ground baseline")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
+    long_rec, long_mount = recording(args.cache, args.duration)
+    short_rec, short_mount = recording(args.cache, args.short)
+    out = args.cache / "out"
+    print(f"pinned to CPU {cpu}, one thread per numeric library; load {os.getloadavg()[0]:.1f}")
+
+    res: dict = {"cpu": cpu, "load_1min": os.getloadavg()[0]}
+    res["decode"] = child(cpu, "decode", str(long_rec), str(long_mount), "-", "0")
+    res["ground_only"] = child(
+        cpu, "ground", str(short_rec), str(short_mount), str(args.ground_frames), "0"
+    )
+    for name, rec, mount in (("long", long_rec, long_mount), ("short", short_rec, short_mount)):
+        for rrd in (True, False):
+            key = f"{name}_{'rrd' if rrd else 'no_rrd'}"
+            res[key] = child(
+                cpu, "process", str(rec), str(mount), str(out / key), "1" if rrd else "0"
+            )
+
+    def fps(r):
+        return r["frames"] / r["wall_s"]
+
+    real = 45.0
+    lines = []
+    d, g = res["decode"], res["ground_only"]
+    lines.append(
+        f"baseline decode only         {fps(d):7.0f} frames/s  ({d['frames']} frames, {d['peak_rss_mb']:.0f} MB)"
+    )
+    lines.append(
+        f"baseline ground only         {fps(g):7.0f} frames/s  ({g['frames']} frames in memory)"
+    )
+    for key in ("long_rrd", "long_no_rrd", "short_rrd", "short_no_rrd"):
+        r = res[key]
+        e2e = fps(r)
+        dp = r["summary_timing"].get("frames_per_s") or float("nan")
+        lines.append(
+            f"{key:<28} {e2e:7.0f} frames/s end to end ({e2e / real:5.1f}x real time, "
+            f"{e2e / 450.0:4.2f} of the 450 target); depth pass {dp:.0f} frames/s; "
+            f"{r['wall_s']:.1f} s for {r['duration_s']:.0f} s; peak RSS {r['peak_rss_mb']:.0f} MB"
+        )
+    lr, sr = res["long_rrd"], res["short_rrd"]
+    lines.append(
+        f"ratios: end to end / ground only = {fps(lr) / fps(g):.2f}; "
+        f"peak RSS {args.duration:g} s / {args.short:g} s = {lr['peak_rss_mb'] / sr['peak_rss_mb']:.2f} "
+        f"(1.0 = memory independent of length)"
+    )
+    per = lr["summary_timing"].get("ms_per_frame_by_stage", {})
+    lines.append(
+        "per-frame stages (long, with .rrd): "
+        + ", ".join(f"{k} {v:.3f} ms" for k, v in per.items())
+    )
+    if args.json:
+        print(json.dumps(res, indent=2))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
