@@ -31,6 +31,7 @@ import numpy as np
 from vdga.cli._gait import DISSERTATION, load_walk
 from vdga.gait import (
     GaitConfig,
+    GaitWalk,
     GroundSeries,
     MlpPhasorRegressor,
     PhasorRegressor,
@@ -111,11 +112,67 @@ def load(path: Path):
     return walk
 
 
+IPOL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "ipol_gait" / "GaitData"
+#: Loss-free trials of the ipol_gait subset (its README), split by subject.
+IPOL_TRAIN = ["1-1", "1-2", "2-1", "3-1", "3-2", "5-1", "9-1"]
+IPOL_TEST = ["10-1", "12-1", "12-2", "13-1", "13-2", "14-1"]
+
+
+def ipol_walk(folder: Path, code: str) -> GaitWalk:
+    """A trial of ipol_gait as a GaitWalk: right-foot IMU, phase labelled from the
+    hand-checked heel strikes (the ``end`` of each RightFootEvents swing), inside
+    TrialBoundaries. No orientation, no ground, no FSR."""
+    a = np.loadtxt(folder / f"{code}_rf.txt", skiprows=2)
+    meta = json.loads((folder / f"{code}.json").read_text())
+    start, end = meta["TrialBoundaries"]
+    t_ns = np.arange(a.shape[0], dtype=np.int64) * 10_000_000  # 100 Hz, row number as time
+    strikes = t_ns[[ev[1] for ev in meta["RightFootEvents"]]]
+    sl = slice(start, end)
+    return GaitWalk(
+        code, t_ns[sl], a[sl, 4:7], a[sl, 1:4], None, np.zeros(0, np.int64), np.zeros(0),
+        heel_strike_ns=strikes,
+    )  # fmt: skip
+
+
+def real_data(cfg: GaitConfig) -> dict | None:
+    """Both protocols on real foot-IMU walks (subject-disjoint train/test), if present."""
+    if not IPOL.exists():
+        _log("ipol_gait not found: real-data section skipped")
+        return None
+    train = [ipol_walk(IPOL, c) for c in IPOL_TRAIN]
+    test = [ipol_walk(IPOL, c) for c in IPOL_TEST]
+    out = {"train": IPOL_TRAIN, "test": IPOL_TEST, "models": {}}
+    for name, feats, make, tracker in [
+        ("thesis X_a (IMU)", "imu", lambda: PhasorRegressor(), None),
+        ("ridge IMU + lags", "imu+lags", lambda: PhasorRegressor(alpha=1.0), None),
+        (
+            "causal IMU (MLP + lags + PLL)",
+            "imu+lags",
+            lambda: MlpPhasorRegressor(),
+            TrackerConfig(),
+        ),
+    ]:
+        t0 = time.perf_counter()
+        fit = partial(
+            fit_phase_model, features=feats, regressor=make(), config=cfg, tracker=tracker
+        )
+        th = run_protocol(train + test, protocol="thesis", fit=fit, config=cfg)
+        ho = run_protocol(train, protocol="honest", fit=fit, config=cfg, test_walks=test)
+        out["models"][name] = {
+            "features": feats,
+            "thesis": th.as_dict(),
+            "honest_walks": ho.as_dict(),
+        }
+        _log(f"ipol {name}: {time.perf_counter() - t0:.0f} s")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("eval_gait_out"))
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per simulated walk")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
+    ap.add_argument("--no-real", action="store_true", help="skip the real-data (ipol_gait) section")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     train_p, test_p = simulate(args.out, args.duration)
@@ -127,19 +184,17 @@ def main() -> None:
     for w in train + test:
         from vdga.gait import evaluate_strike_timing
 
-        det, labels = label_walk(w, cfg)
+        strikes, labels = label_walk(w, cfg)
         timing[Path(w.name).name] = {
-            **evaluate_strike_timing(det.heel_strikes_ns_, w.truth_heel_strike_ns),
+            **evaluate_strike_timing(strikes, w.truth_heel_strike_ns),
             "strides_excluded": labels.n_excluded,
         }
     all_abs = []
     for w in train + test:
-        det, _ = label_walk(w, cfg)
+        hs, _ = label_walk(w, cfg)
         tr = w.truth_heel_strike_ns
-        j = np.clip(np.searchsorted(det.heel_strikes_ns_, tr), 1, det.heel_strikes_ns_.size - 1)
-        near = np.minimum(
-            np.abs(det.heel_strikes_ns_[j] - tr), np.abs(det.heel_strikes_ns_[j - 1] - tr)
-        )
+        j = np.clip(np.searchsorted(hs, tr), 1, hs.size - 1)
+        near = np.minimum(np.abs(hs[j] - tr), np.abs(hs[j - 1] - tr))
         all_abs.append(near[near < 200e6] / 1e6)
     all_abs = np.concatenate(all_abs)
     results["heel_strike_timing"] = {
@@ -186,6 +241,7 @@ def main() -> None:
     )  # fmt: skip
     axes[1].set_title("honest protocol (new walks, other speed profile), causal model", fontsize=9)
     fig.tight_layout()
+    results["real_ipol_gait"] = None if args.no_real else real_data(cfg)
     fig_path = args.out / "figure29_phase_error_histogram.png"
     fig.savefig(fig_path)
     results["figure"] = str(fig_path)
@@ -198,7 +254,7 @@ def main() -> None:
 
 def _row(label: str, d: dict) -> str:
     return (
-        f"  {label:44s} {d['mean']:+5.1f} ± {d['std']:4.1f}%   RMSE {d['rmse']:4.1f}%   "
+        f"  {label:44s} {d['mean']:+5.2f} ± {d['std']:5.2f}%   RMSE {d['rmse']:5.2f}%   "
         f"within ±10%: {d['within_10']:5.1f}%"
     )
 
@@ -215,7 +271,7 @@ def print_report(r: dict) -> None:
         print(_row(name, m[name]["thesis"]["errors_percent"]))
         p = DISSERTATION[key]
         print(
-            f"  {'  dissertation':44s} {p['mean']:+5.1f} ± {p['std']:4.1f}%   {'':12s}   within ±10%: {p['within_10']:5.1f}%"
+            f"  {'  dissertation':44s} {p['mean']:+5.2f} ± {p['std']:5.2f}%   {'':13s}   within ±10%: {p['within_10']:5.1f}%"
         )
     for name in ("causal IMU", "causal IMU + ground"):
         print(_row(name + " (raw regression)", m[name]["thesis"]["errors_percent"]))
@@ -236,6 +292,14 @@ def print_report(r: dict) -> None:
         print(
             f"  {float(h) * 1000:4.0f} ms before the strike: median |error| {v['median_abs_ms']:5.1f} ms, mean {v['mean_ms']:+5.1f} ms, p90 {v['p90_abs_ms']:5.1f} ms (n={v['n']})"
         )
+    real = r.get("real_ipol_gait")
+    if real:
+        print(
+            "\nreal walks (ipol_gait, right-foot IMU, hand-checked heel strikes; train 7 trials, test 6 trials of other subjects):"
+        )
+        for name, v in real["models"].items():
+            print(_row(name + ", thesis", v["thesis"]["errors_percent"]))
+            print(_row(name + ", honest", v["honest_walks"]["errors_percent"]))
     print(f"\nfigure: {r['figure']}")
 
 

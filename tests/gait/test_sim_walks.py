@@ -22,8 +22,8 @@ def sim_walk(sim_walk_level):
 
 
 def test_heel_strikes_match_simulator_truth(sim_walk):
-    det, labels = label_walk(sim_walk)
-    r = evaluate_strike_timing(det.heel_strikes_ns_, sim_walk.truth_heel_strike_ns)
+    strikes, labels = label_walk(sim_walk)
+    r = evaluate_strike_timing(strikes, sim_walk.truth_heel_strike_ns)
     assert r["n_missed"] == 0 and r["n_false"] == 0 and r["n_matched"] >= 4
     assert r["median_abs_ms"] < 10.0  # the target
     err, _ = evaluate_phase(sim_walk.truth_phase, labels.phase)

@@ -218,7 +218,7 @@ def evaluate_strike_timing(
     }
 
 
-def plot_phase_error_histogram(errors: dict[str, np.ndarray], *, ax=None, bins: int = 50):
+def plot_phase_error_histogram(errors: dict[str, np.ndarray], *, ax=None, bins: int = 100):
     """The dissertation's Figure 29: histogram of phase errors (%), one series per approach.
 
     Parameters

@@ -49,12 +49,15 @@ class GaitWalk:
         R_WS.
     fsr_stamp_ns : ndarray, shape (K,), int64
     fsr_v : ndarray, shape (K,)
-        Heel FSR voltage, volts.
+        Heel FSR voltage, volts (may be empty when ``heel_strike_ns`` is given).
     ground : GroundSeries or None
         Ground estimates on the IMU clock.
     truth_phase : ndarray, shape (N,) or None
         Simulator's phase at each IMU stamp.
     truth_heel_strike_ns : ndarray, shape (M,) or None
+        Simulator's true heel strikes (evaluation only).
+    heel_strike_ns : ndarray, shape (M,) or None
+        Heel strikes to label from instead of the FSR (force plate, hand-checked events).
     """
 
     name: str
@@ -67,28 +70,47 @@ class GaitWalk:
     ground: GroundSeries | None = None
     truth_phase: np.ndarray | None = None
     truth_heel_strike_ns: np.ndarray | None = None
+    heel_strike_ns: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def label_walk(
     walk: GaitWalk, config: GaitConfig = _DEFAULT_CONFIG
-) -> tuple[HeelStrikeDetector, PhaseLabels]:
-    """Heel strikes from the walk's FSR and phase labels at its IMU stamps."""
+) -> tuple[np.ndarray, PhaseLabels]:
+    """Heel strikes and phase labels at the walk's IMU stamps.
+
+    The strikes are the walk's ``heel_strike_ns`` when given (labels from another source:
+    force plate, hand-checked events), else detected on its FSR with ``config``.
+
+    Returns
+    -------
+    heel_strikes_ns : ndarray, shape (M,), int64
+    labels : PhaseLabels
+    """
     key = ("labels", config)
     if key not in walk._cache:
-        det = HeelStrikeDetector(
-            threshold_v=config.fsr_threshold,
-            hysteresis_v=config.fsr_hysteresis_v,
-            refractory_s=config.refractory_s,
-        ).detect(walk.fsr_stamp_ns, walk.fsr_v)
+        if walk.heel_strike_ns is not None:
+            strikes = np.asarray(walk.heel_strike_ns, dtype=np.int64)
+        else:
+            if walk.fsr_stamp_ns is None or len(walk.fsr_stamp_ns) < 2:
+                raise InputError(f"{walk.name}: no FSR samples and no heel strikes to label from")
+            strikes = (
+                HeelStrikeDetector(
+                    threshold_v=config.fsr_threshold,
+                    hysteresis_v=config.fsr_hysteresis_v,
+                    refractory_s=config.refractory_s,
+                )
+                .detect(walk.fsr_stamp_ns, walk.fsr_v)
+                .heel_strikes_ns_
+            )
         labels = label_phase(
             walk.stamp_ns,
-            det.heel_strikes_ns_,
+            strikes,
             min_stride_s=config.min_stride_s,
             max_stride_s=config.max_stride_s,
             max_stride_ratio=config.max_stride_ratio,
         )
-        walk._cache[key] = (det, labels)
+        walk._cache[key] = (strikes, labels)
     return walk._cache[key]
 
 
@@ -281,8 +303,8 @@ def run_protocol(
     if all(w.truth_heel_strike_ns is not None for w in all_w):
         det_all = []
         for w in all_w:
-            det, _ = label_walk(w, config)
-            r = evaluate_strike_timing(det.heel_strikes_ns_, w.truth_heel_strike_ns)
+            strikes, _ = label_walk(w, config)
+            r = evaluate_strike_timing(strikes, w.truth_heel_strike_ns)
             det_all.append(r)
         errs = [r for r in det_all if r.get("n_matched")]
         if errs:
@@ -361,8 +383,7 @@ def run_protocol(
         fe, _ = evaluate_phase(yt, pred["phase"])
         fold_info.append({"test": test_w.name, "block": block, **fe.as_percent()})
         if model.tracker is not None:
-            det, _ = label_walk(test_w, config)
-            strikes = det.heel_strikes_ns_
+            strikes, _ = label_walk(test_w, config)
             if block is not None:
                 ts = test_w.stamp_ns[sl]
                 strikes = strikes[(strikes > ts[0]) & (strikes <= ts[-1])]
