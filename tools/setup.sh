@@ -17,7 +17,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 echo "setup: installing vdga into .venv"
 log=.venv/setup-pip.log
-if ! .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[dev]' >"$log" 2>&1; then
+if ! .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[dev,cluster]' >"$log" 2>&1; then
   grep -v "is ignored: it is neither a file nor a directory" "$log" | tail -20
   echo "setup: pip install failed (full log: $log)"; exit 1
 fi
