@@ -262,3 +262,29 @@ def test_interrupt_leaves_nothing_a_rerun_takes_as_done(tmp_path, monkeypatch):
     assert [p.name for p in (tmp_path / "fresh").iterdir()] == []
     process_recording(rec, out, mount=mount, config=new_cfg)
     assert up_to_date(task) is not None
+
+
+def test_simulated_hallway_walk_end_to_end(sim_walk_hallway, tmp_path):
+    """The simulator's walk (walls, foot, IMU fusion bias): the ground error in the camera
+    frame is the estimator's; in the world it adds exactly the IMU's tilt error."""
+    from scipy.spatial.transform import Rotation
+
+    from vdga.io import open_recording
+
+    path, sim = sim_walk_hallway
+    res = process_recording(path, tmp_path / "out", mount=sim.mount, config=NO_RRD)
+    s = res.summary
+    vs = s["ground"]["vs_truth"]
+    assert s["ground"]["ok_share"] > 0.9
+    assert vs["normal_error_camera_frame_deg"]["median"] < 0.5
+    assert vs["height_error_mm"]["median"] < 5.0
+    assert s["gait"]["heel_strike_timing_vs_truth_ms"]["median_abs_ms"] < 10.0
+    with open_recording(path) as rec:
+        imu = rec.read_imu()
+        t_true, T_true = rec.read_truth().imu_pose
+    up = [0.0, 0.0, 1.0]
+    i = np.searchsorted(t_true, imu.stamp_ns).clip(0, len(t_true) - 1)
+    up_meas = Rotation.from_quat(imu.quat_xyzw).inv().apply(up)
+    up_true = Rotation.from_matrix(T_true[i, :3, :3]).inv().apply(up)
+    tilt_err = np.degrees(np.arccos(np.clip(np.sum(up_meas * up_true, axis=1), -1, 1)))
+    assert abs(vs["normal_error_deg"]["median"] - np.median(tilt_err)) < 0.5

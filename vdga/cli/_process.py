@@ -228,13 +228,23 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         from vdga.sim import WalkConfig, simulate_walk
 
+        import os
+
         out.mkdir(parents=True, exist_ok=True)
         bag = out / "hallway_walk.bag"
-        if not bag.exists():
-            typer.echo(f"demo: simulating {duration_s:.0f} s of hallway walking -> {bag}", err=True)
+        mount = out / "hallway_walk.mount.yaml"
+        if not (bag.exists() and mount.exists()):
+            typer.echo(f"demo: simulating {duration_s:g} s of hallway walking -> {bag}", err=True)
+            # Simulate under a temporary name: an interrupted demo never leaves a half bag
+            # that the next run would take as the recording.
+            tmp = out / ".partial_hallway_walk.bag"
+            tmp_mount = out / ".partial_hallway_walk.mount.yaml"
+            for p in (tmp, tmp_mount):
+                p.unlink(missing_ok=True)
             simulate_walk(
-                bag, config=WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
+                tmp, config=WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
             )
+            os.replace(tmp_mount, mount)
+            os.replace(tmp, bag)
         cfg = _config(None, [], None, no_rrd)
-        mount = bag.with_name("hallway_walk.mount.yaml")
         _single(bag, out / "results", mount, cfg, None, as_json, force=False)

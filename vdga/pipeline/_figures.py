@@ -116,6 +116,7 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
         from vdga.gait import plot_phase_error_histogram
 
         fig = plot_phase_error_histogram(errors)
-        fig.axes[0].set_title(f"Fig. 29 — phase error, test part of the walk ({title})")
+        fig.axes[0].set_title(f"Fig. 29 — phase error on the test part ({title})", fontsize=10)
+        fig.tight_layout()
         save(fig, "fig29_phase_error_hist.png")
     return written
