@@ -226,9 +226,9 @@ def register(app: typer.Typer) -> None:
         no_rrd: bool = typer.Option(False, "--no-rrd", help="Do not write recording.rrd."),
         as_json: bool = typer.Option(False, "--json", help="Print summary.json as JSON."),
     ) -> None:
-        from vdga.sim import WalkConfig, simulate_walk
-
         import os
+
+        from vdga.sim import WalkConfig, simulate_walk
 
         out.mkdir(parents=True, exist_ok=True)
         bag = out / "hallway_walk.bag"
