@@ -32,6 +32,8 @@ def _pose_looking_down(height: float, pitch_deg: float) -> np.ndarray:
 
 
 CAM = PinholeCamera.from_fov(224, 171, 62.0, 45.0)
+#: Only random noise (no systematic errors), to compare statistics with settings.
+RANDOM_ONLY = {"fixed_pattern_sd_m": 0.0, "wiggle_amplitude_m": 0.0, "multipath_bias_m": 0.0}
 
 
 @pytest.mark.parametrize(("height", "pitch"), [(0.4, 30.0), (0.5, 60.0), (0.3, 89.0)])
@@ -57,7 +59,11 @@ def test_rendered_depth_of_a_plane_is_analytic(height, pitch):
 
 def test_depth_noise_matches_its_model():
     cfg = DepthSimConfig(
-        noise_sigma0_m=0.004, noise_sigma_per_m2=0.003, dropout_prob=0.0, flying_pixel_prob=0.0
+        noise_sigma0_m=0.004,
+        noise_sigma_per_m2=0.003,
+        dropout_prob=0.0,
+        flying_pixel_prob=0.0,
+        **RANDOM_ONLY,
     )
     T = _pose_looking_down(0.8, 89.9)  # nearly normal incidence
     ren = DepthRenderer(CAM, _floor(), None, cfg)
@@ -93,7 +99,11 @@ def test_flying_pixels_lie_between_foreground_and_background():
     scene = MeshPart.concat([_floor(), box])
     T = _pose_looking_down(0.5, 35.0)
     cfg = DepthSimConfig(
-        flying_pixel_prob=1.0, dropout_prob=0.0, noise_sigma0_m=0.0, noise_sigma_per_m2=0.0
+        flying_pixel_prob=1.0,
+        dropout_prob=0.0,
+        noise_sigma0_m=0.0,
+        noise_sigma_per_m2=0.0,
+        **RANDOM_ONLY,
     )
     fr = DepthRenderer(CAM, scene, None, cfg).render(T, None, np.random.default_rng(2))
     z = fr.true_depth_m
@@ -127,3 +137,39 @@ def test_moving_mesh_occludes_and_is_not_ground():
     t_top = ((0.09 - 0.4) / d_w[:, 2]).reshape(CAM.height, CAM.width)
     top = on_shoe & (np.abs(with_shoe.true_depth_m - t_top) < 1e-4)
     assert top.sum() > 50
+
+
+def test_systematic_errors_fixed_pattern_and_wiggling():
+    """Fixed-pattern offsets repeat frame after frame; wiggling follows the range."""
+    base = {"dropout_prob": 0.0, "flying_pixel_prob": 0.0, "multipath_bias_m": 0.0}
+    T = _pose_looking_down(0.8, 89.9)
+    fpn = DepthSimConfig(noise_sigma0_m=0.002, noise_sigma_per_m2=0.0, fixed_pattern_sd_m=0.003,
+                         wiggle_amplitude_m=0.0, **base)  # fmt: skip
+    ren = DepthRenderer(CAM, _floor(), None, fpn, seed=4)
+    rng = np.random.default_rng(0)
+    res = np.stack(
+        [(lambda f: f.depth_m - f.true_depth_m)(ren.render(T, None, rng)) for _ in range(16)]
+    )
+    centre = res[:, 60:110, 80:144]  # near-normal incidence: range ~ z-depth
+    per_pixel = centre.mean(axis=0)
+    # Temporal mean keeps the fixed pattern (sd 3 mm) and averages the 2 mm noise by 1/4.
+    assert np.std(per_pixel) == pytest.approx(np.sqrt(0.003**2 + 0.002**2 / 16), rel=0.1)
+    # A second camera (seed) has another pattern.
+    other = DepthRenderer(CAM, _floor(), None, fpn, seed=5).render(T, None, rng)
+    assert (
+        abs(
+            np.corrcoef(
+                per_pixel.ravel(), (other.depth_m - other.true_depth_m)[60:110, 80:144].ravel()
+            )[0, 1]
+        )
+        < 0.2
+    )
+    # Wiggling: the mean error of a tilted floor follows A sin(2 pi r / period).
+    wig = DepthSimConfig(noise_sigma0_m=0.0, noise_sigma_per_m2=0.0, fixed_pattern_sd_m=0.0,
+                         wiggle_amplitude_m=0.004, wiggle_period_m=0.5, **base)  # fmt: skip
+    fr = DepthRenderer(CAM, _floor(), None, wig).render(_pose_looking_down(0.5, 30.0), None, rng)
+    ok = np.isfinite(fr.depth_m)
+    norm = np.linalg.norm(CAM.rays, axis=2)
+    r = (fr.true_depth_m * norm)[ok]
+    dr = ((fr.depth_m - fr.true_depth_m) * norm)[ok]
+    np.testing.assert_allclose(dr, 0.004 * np.sin(2 * np.pi * r / 0.5), atol=2e-5)

@@ -172,8 +172,11 @@ class DepthSimConfig:
     ----------
     width, height : int
         Image size, pixels (224 x 171).
-    hfov_deg, vfov_deg : float
-        Field of view (62 x 45 deg).
+    fx, fy, cx, cy : float
+        Intrinsics, pixels (pico flex-like; the same device as the calibration simulator).
+    dist : tuple of float
+        Radial-tangential distortion (k1, k2, p1, p2, k3); with the defaults the field of
+        view is about 61 x 48 deg (the pico flex: 62 x 45).
     rate_hz : float
         Frame rate (45 fps).
     min_range_m, max_range_m : float
@@ -190,8 +193,13 @@ class DepthSimConfig:
     flying_pixel_prob : float
         Probability that an edge pixel mixes foreground and background depth.
     multipath_bias_m : float
-        Optional multipath bias: pushes surfaces back by ``bias * (1 - cos(incidence))``
-        (0 disables it).
+        Multipath bias: pushes surfaces back by ``bias * (1 - cos(incidence))`` (grazing
+        floors collect light from other surfaces; 0 disables it).
+    fixed_pattern_sd_m : float
+        Per-pixel range offset, constant over the recording (fixed-pattern noise).
+    wiggle_amplitude_m, wiggle_period_m : float
+        Systematic "wiggling" range error of continuous-wave ToF,
+        ``A sin(2 pi r / period)`` (residual after the maker's calibration).
     intensity_gain : float
         Amplitude of a unit-albedo surface at 1 m, normal incidence (uint16 counts).
     intensity_noise_rel : float
@@ -211,8 +219,11 @@ class DepthSimConfig:
 
     width: int = 224
     height: int = 171
-    hfov_deg: float = 62.0
-    vfov_deg: float = 45.0
+    fx: float = 205.0
+    fy: float = 205.0
+    cx: float = 112.3
+    cy: float = 85.1
+    dist: tuple[float, float, float, float, float] = (-0.12, 0.03, 0.0005, -0.0004, 0.0)
     rate_hz: float = 45.0
     min_range_m: float = 0.1
     max_range_m: float = 4.0
@@ -222,7 +233,10 @@ class DepthSimConfig:
     min_cos_incidence: float = 0.08
     edge_threshold_m: float = 0.05
     flying_pixel_prob: float = 0.5
-    multipath_bias_m: float = 0.0
+    multipath_bias_m: float = 0.005
+    fixed_pattern_sd_m: float = 0.002
+    wiggle_amplitude_m: float = 0.002
+    wiggle_period_m: float = 0.625
     intensity_gain: float = 800.0
     intensity_noise_rel: float = 0.03
     encoding: str = "16UC1"

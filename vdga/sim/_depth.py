@@ -6,9 +6,10 @@ z-depth. A moving mesh (the subject's shoe) lives in its own scene in its own fr
 moved into that frame (rigid motions keep ``t_hit``) and the nearer hit wins.
 
 Noise model (vectorised over the image), with r the radial range and cos the incidence:
-range limits, ``sigma = (sigma0 + k r^2) / sqrt(cos)`` Gaussian range noise, grazing and
-random dropouts, flying pixels at depth edges (a random mix of the two depths), an optional
-multipath bias; the amplitude image is ``gain * albedo * cos / r^2`` with relative noise.
+range limits, ``sigma = (sigma0 + k r^2) / sqrt(cos)`` Gaussian range noise, a per-pixel
+fixed-pattern offset, a systematic wiggling error ``A sin(2 pi r / period)``, a multipath
+bias ``b (1 - cos)``, grazing and random dropouts, flying pixels at depth edges (a random mix
+of the two depths); the amplitude image is ``gain * albedo * cos / r^2`` with relative noise.
 """
 
 from __future__ import annotations
@@ -70,6 +71,8 @@ class DepthRenderer:
         Mesh in its own frame (the shoe in the foot frame), placed per frame.
     config : DepthSimConfig
         Noise model and range limits.
+    seed : int
+        Seed of the fixed-pattern offsets (per camera, not per frame).
     """
 
     def __init__(
@@ -78,6 +81,7 @@ class DepthRenderer:
         static: MeshPart,
         moving: MeshPart | None = None,
         config: DepthSimConfig = DepthSimConfig(),  # noqa: B008 (frozen dataclass)
+        seed: int = 0,
     ) -> None:
         self.camera = camera
         self.config = config
@@ -90,6 +94,11 @@ class DepthRenderer:
         self._ray_norm_flat = np.linalg.norm(rays, axis=1)
         self._ray_norm = self._ray_norm_flat.reshape(camera.height, camera.width)
         self._ray_buf = np.empty((len(rays), 6), dtype=np.float32)  # reused by every cast
+        # The sensor's fixed-pattern range offsets: one draw per camera, constant per pixel.
+        self._fpn = (
+            config.fixed_pattern_sd_m
+            * np.random.default_rng(seed).standard_normal((camera.height, camera.width))
+        ).astype(np.float32)
         if moving is not None:
             lo, hi = moving.vertices.min(axis=0), moving.vertices.max(axis=0)
             self._moving_corners = np.array(
@@ -187,9 +196,13 @@ class DepthRenderer:
         sigma = (f32(c.noise_sigma0_m) + f32(c.noise_sigma_per_m2) * safe_r * safe_r) / np.sqrt(
             cos_c
         )
-        r_noisy = safe_r + sigma * rng.standard_normal((H, W), dtype=f32)
+        r_noisy = safe_r + sigma * rng.standard_normal((H, W), dtype=f32) + self._fpn
         if c.multipath_bias_m:
             r_noisy += f32(c.multipath_bias_m) * (1.0 - cos)
+        if c.wiggle_amplitude_m:
+            r_noisy += f32(c.wiggle_amplitude_m) * np.sin(
+                f32(2 * np.pi / c.wiggle_period_m) * safe_r
+            )
         zn = r_noisy / self._ray_norm
         # Flying pixels: at a depth edge the pixel integrates both surfaces. Find the
         # neighbour with the largest depth step; only edge pixels draw random numbers.

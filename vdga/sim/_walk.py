@@ -134,9 +134,10 @@ class WalkSimulator:
         ss = np.random.SeedSequence(config.seed)
         r_terrain, r_kin, r_imu, r_fsr, r_depth = (np.random.default_rng(s) for s in ss.spawn(5))
         self._rng_depth = r_depth
+        self._fpn_seed = int(r_depth.integers(0, 2**63 - 1))  # the camera's fixed pattern
         g = config.gait
         d = config.depth
-        self.camera = PinholeCamera.from_fov(d.width, d.height, d.hfov_deg, d.vfov_deg)
+        self.camera = PinholeCamera(d.width, d.height, d.fx, d.fy, d.cx, d.cy, tuple(d.dist))
         self.mount = mount_calibration(config.mount, self.camera)
         dur = config.duration_s
         # Long enough for the fastest possible walk (cadence within ~3.5 sd).
