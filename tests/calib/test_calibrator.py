@@ -69,7 +69,7 @@ def test_rendered_sequence_meets_targets(normal_seq, normal_det):
 
 
 def test_gentle_motion_flags_lever_arm_unidentified():
-    seq = sequence(seed=1, motion_scale=0.15)
+    seq = sequence(seed=1, motion_scale=0.15, duration_s=8.0)
     est = _fit_truth_poses(seq, rot_noise_deg=0.05, pos_noise_m=5e-4)
     assert not est.lever_arm_identified_.any()
     assert np.all(est.p_cam_imu_m_ == 0.0)  # the prior, not a meaningless number
@@ -85,7 +85,7 @@ def test_gentle_motion_flags_lever_arm_unidentified():
 
 @pytest.mark.parametrize("axis", ["x", "z"])
 def test_weak_axis_is_right_or_warned(axis):
-    seq = sequence(seed=3, weak_axis=axis)
+    seq = sequence(seed=3, weak_axis=axis, duration_s=8.0)
     est = _fit_truth_poses(seq, rot_noise_deg=0.1, pos_noise_m=8e-4)
     err = _rot_err_deg(est.R_cam_imu_, seq.mount.R_cam_imu)
     assert any(f"camera {axis} axis" in w for w in est.warnings_), est.warnings_

@@ -133,3 +133,14 @@ def test_bouguet_real_images_detection_and_intrinsics():
         d_ref = abs(n_ref @ T[:3, 3]) / 1000.0
         assert angle < 1.0, (f.name, angle)
         assert abs(d_ours[i] / d_ref - 1) < 0.025, (f.name, d_ours[i], d_ref)
+
+
+def test_sb_fallback_on_a_blurred_board(normal_seq):
+    import cv2
+
+    img = cv2.GaussianBlur(normal_seq.render(150), (0, 0), 1.5)
+    c = detect_checkerboard(img, normal_seq.target, sb_fallback=True)
+    assert c is not None
+    assert np.median(np.linalg.norm(c - _true_corners(normal_seq, 150), axis=1)) < 0.3
+    assert detect_checkerboard(np.full((171, 224), 90, np.uint8), normal_seq.target,
+                               sb_fallback=True) is None  # fmt: skip

@@ -31,7 +31,7 @@ class CalibrationConfig:
     min_segment_s : float
         Shorter segments are dropped (a spline needs a few frames to smooth over).
     knot_spacing_s : float
-        Knot spacing of the least-squares cubic splines smoothing the camera poses (the
+        Knot spacing of the least-squares quintic splines smoothing the camera poses (the
         dissertation's Savitzky-Golay window spanned 0.2 s).
     max_timeshift_s : float
         Search range of the time offset, +/- seconds.

@@ -35,11 +35,14 @@ def _to_uint8(image: np.ndarray) -> np.ndarray:
     return np.clip((f - lo) * (255.0 / max(hi - lo, 1e-6)), 0, 255).astype(np.uint8)
 
 
-def detect_checkerboard(image: np.ndarray, target: CheckerboardTarget) -> np.ndarray | None:
+def detect_checkerboard(
+    image: np.ndarray, target: CheckerboardTarget, *, sb_fallback: bool = False
+) -> np.ndarray | None:
     """Find the target's internal corners in one grey image, to sub-pixel accuracy.
 
     ``cv2.findChessboardCorners`` (adaptive threshold, fast check) then ``cornerSubPix`` with
-    a window scaled to the imaged square size; ``findChessboardCornersSB`` is the fallback.
+    a window scaled to the imaged square size; ``findChessboardCornersSB`` is an optional
+    fallback (more robust to blur, but ~10x slower on frames without a board).
     On a target with one odd and one even square count the order is made unique (the square
     between the first four corners is the dark one), so the board frame is the same in every
     view.
@@ -48,6 +51,8 @@ def detect_checkerboard(image: np.ndarray, target: CheckerboardTarget) -> np.nda
     ----------
     image : ndarray, shape (H, W), uint8 or uint16
     target : CheckerboardTarget
+    sb_fallback : bool
+        Try ``findChessboardCornersSB`` when the classic detector finds nothing.
 
     Returns
     -------
@@ -61,6 +66,14 @@ def detect_checkerboard(image: np.ndarray, target: CheckerboardTarget) -> np.nda
     size = target.pattern_size
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
     found, corners = cv2.findChessboardCorners(gray, size, flags=flags)
+    if not found:
+        # The fast check misses small boards (squares of ~10 px at 224x171); on a 2x
+        # upsampled image it passes, and it keeps frames without a board cheap (the full
+        # search alone takes ~50x longer on those).
+        up = cv2.resize(gray, None, fx=2.0, fy=2.0, interpolation=cv2.INTER_LINEAR)
+        found, corners = cv2.findChessboardCorners(up, size, flags=flags)
+        if found:
+            corners = (corners + 0.5) / 2.0 - 0.5  # pixel centres of the upsampled image
     if found:
         pts = corners.reshape(-1, 2).astype(np.float32)
         grid = pts.reshape(target.rows, target.cols, 2)
@@ -74,11 +87,13 @@ def detect_checkerboard(image: np.ndarray, target: CheckerboardTarget) -> np.nda
         crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 0.005)
         pts = cv2.cornerSubPix(gray, pts.reshape(-1, 1, 2), (win, win), (-1, -1), crit)
         pts = pts.reshape(-1, 2).astype(np.float64)
-    else:
+    elif sb_fallback:
         found, corners = cv2.findChessboardCornersSB(gray, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
         if not found:
             return None
         pts = corners.reshape(-1, 2).astype(np.float64)
+    else:
+        return None
     return _canonical_order(gray, pts, target)
 
 

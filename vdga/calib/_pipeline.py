@@ -47,6 +47,8 @@ def detect_sequence(
     frames: Iterable[tuple[int, np.ndarray]],
     target: CheckerboardTarget,
     progress: Callable[[int], None] | None = None,
+    *,
+    sb_fallback: bool = False,
 ) -> BoardDetections:
     """Detect the board in every frame of a stream, keeping only the corners (constant memory).
 
@@ -55,6 +57,8 @@ def detect_sequence(
     frames : iterable of (stamp_ns, image (H, W) uint8/uint16)
     target : CheckerboardTarget
     progress : callable(n_done), optional
+    sb_fallback : bool
+        Also try ``cv2.findChessboardCornersSB`` where the classic detector fails.
     """
     stamps: list[int] = []
     corners: list[np.ndarray] = []
@@ -63,7 +67,7 @@ def detect_sequence(
     for stamp, img in frames:
         n += 1
         size = (int(img.shape[1]), int(img.shape[0]))
-        c = detect_checkerboard(img, target)
+        c = detect_checkerboard(img, target, sb_fallback=sb_fallback)
         if c is not None:
             stamps.append(int(stamp))
             corners.append(c)

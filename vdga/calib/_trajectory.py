@@ -12,6 +12,8 @@ from vdga._errors import CalibrationError
 
 __all__ = ["CameraMotion", "CameraTrajectory"]
 
+_ORDER = 5  # quintic: flatter passband than cubic at the same knot spacing
+
 
 @dataclass(frozen=True)
 class CameraMotion:
@@ -51,7 +53,7 @@ class CameraTrajectory:
     """Smoothing splines through the camera poses, split where the board was lost.
 
     Each segment (consecutive poses at most ``max_gap_s`` apart, at least ``min_segment_s``
-    long) gets least-squares cubic B-splines, knots about every ``knot_spacing_s`` placed at
+    long) gets least-squares quintic B-splines, knots about every ``knot_spacing_s`` placed at
     quantiles of the frame times: of the position, and of the rotation vector relative to the
     segment's mean orientation. The smoothed orientation, sampled at 200 Hz, is then
     interpolated by a :class:`scipy.spatial.transform.RotationSpline`, whose first and second
@@ -102,13 +104,13 @@ class CameraTrajectory:
         n_int = max(round((t[-1] - t[0]) / spacing) - 1, 0)
         # Interior knots at quantiles keep frames in every knot span (Schoenberg-Whitney)
         # even when a few frames are missing.
-        n_int = min(n_int, t.size - 4)
+        n_int = min(n_int, t.size - _ORDER - 1)
         interior = np.quantile(t, np.linspace(0, 1, n_int + 2)[1:-1]) if n_int > 0 else []
-        knots = np.r_[[t[0]] * 4, interior, [t[-1]] * 4]
+        knots = np.r_[[t[0]] * (_ORDER + 1), interior, [t[-1]] * (_ORDER + 1)]
         ref = R.mean()
         rv = (ref.inv() * R).as_rotvec()
-        rot_bs = make_lsq_spline(t, rv, knots, k=3)
-        pos_bs = make_lsq_spline(t, p, knots, k=3)
+        rot_bs = make_lsq_spline(t, rv, knots, k=_ORDER)
+        pos_bs = make_lsq_spline(t, p, knots, k=_ORDER)
         grid = np.linspace(t[0], t[-1], max(int(np.ceil((t[-1] - t[0]) * 200.0)) + 1, 4))
         rot = RotationSpline(grid, ref * Rotation.from_rotvec(rot_bs(grid)))
         return _Segment(float(t[0]), float(t[-1]), rot, pos_bs, pos_bs.derivative(2))

@@ -67,6 +67,11 @@ def register(app: typer.Typer) -> None:
         calibrate_intrinsics: bool = typer.Option(
             False, "--calibrate-intrinsics", help="Estimate intrinsics with calibrateCamera."
         ),
+        sb: bool = typer.Option(
+            False,
+            "--sb",
+            help="Also try OpenCV's findChessboardCornersSB (blurred images; slower).",
+        ),
         report: Path | None = typer.Option(  # noqa: B008
             None, "--report", help="Folder for calibration.json and the Figure 22 PNG."
         ),
@@ -127,7 +132,7 @@ def register(app: typer.Typer) -> None:
                     sys.stderr.write(f"\rdetecting board: {n}/{n_int}")
                     sys.stderr.flush()
 
-            det = detect_sequence(frames(), tgt, progress=progress)
+            det = detect_sequence(frames(), tgt, progress=progress, sb_fallback=sb)
             if show:
                 sys.stderr.write("\r\033[K")
             imu = r.read_imu()

@@ -215,7 +215,8 @@ class CalibrationSequence:
     def _envelope(self, t: np.ndarray) -> np.ndarray:
         c = self.config
         x = np.clip(np.minimum(t - c.rest_s, c.duration_s - c.rest_s - t) / 1.5, 0.0, 1.0)
-        return x * x * (3 - 2 * x)  # smoothstep: start and end at rest
+        # Smootherstep: start and end at rest with continuous acceleration, as a hand does.
+        return x * x * x * (x * (6 * x - 15) + 10)
 
     def pose_board_cam(self, t: np.ndarray) -> tuple[Rotation, np.ndarray]:
         """Camera orientation R_LC and centre p_LC (metres) at camera times ``t`` (N,)."""
