@@ -109,7 +109,7 @@ def run(scenario: str, seed: int, duration: float, workdir: Path) -> dict:
         "ratio_to_decode_only": total / t_decode,
         "result": _errors(
             c.R_cam_imu_, c.p_cam_imu_m_, c.lever_arm_identified_, c.timeshift_cam_imu_s_, truth
-        ),  # fmt: skip
+        ),
         "std": {
             "rotation_deg": c.std_["rotation_deg"],
             "timeshift_ms": c.std_["timeshift_s"] * 1e3,
