@@ -22,8 +22,8 @@ if TYPE_CHECKING:
 __all__ = ["estimate_phase"]
 
 
-def _walk(run: _Run, ground):
-    """This recording's gait data as the gait area's GaitWalk."""
+def _walk(run: _Run, ground, strikes):
+    """This recording's gait data as the gait area's GaitWalk (labelled from our strikes)."""
     from vdga.gait import GaitWalk
 
     imu, fsr = run.imu, run.fsr
@@ -37,6 +37,7 @@ def _walk(run: _Run, ground):
         fsr_stamp_ns=fsr["t"] if fsr is not None else empty_t,
         fsr_v=fsr["v"] if fsr is not None else empty_v,
         ground=ground,
+        heel_strike_ns=strikes,
     )
 
 
@@ -64,7 +65,7 @@ def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
                 "and the recording has no ground estimates"
             )
             return None
-        phase = predict_walk(model, _walk(run, ground))["phase"]
+        phase = predict_walk(model, _walk(run, ground, out.get("heel_strikes_ns")))["phase"]
         info: dict[str, Any] = {"source": str(run.model_path), "features": spec.name}
         if labelled.any():
             try:
@@ -115,7 +116,7 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     wanted = ["imu"] + (["imu+ground"] if ground is not None else [])
     if main_name not in wanted:
         wanted.append(main_name)
-    walk = _walk(run, ground)
+    walk = _walk(run, ground, out.get("heel_strikes_ns"))
     report: dict[str, Any] = {
         "protocol": "honest: the first part of the walk trains, the rest (after a gap) tests",
         "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2)",
