@@ -279,3 +279,11 @@ def test_cli_writes_a_recording(tmp_path):
     assert (tmp_path / "w.mount.yaml").exists()
     r2 = CliRunner().invoke(app, ["simulate", "walk", "-o", str(out), "--duration", "0.5"])
     assert r2.exit_code != 0
+    # --print-config writes a template that --config reads back unchanged.
+    r3 = CliRunner().invoke(app, ["simulate", "walk", "-o", str(tmp_path / "x.bag"), "--terrain", "ramp:3",
+                                  "--cadence-sd", "0.05", "--print-config"])  # fmt: skip
+    assert r3.exit_code == 0, r3.output
+    (tmp_path / "sim.yaml").write_text(r3.output)
+    cfg = WalkConfig.from_yaml(tmp_path / "sim.yaml")
+    assert cfg.terrain == "ramp:3" and cfg.gait.cadence_sd_hz == 0.05
+    assert not (tmp_path / "x.bag").exists()

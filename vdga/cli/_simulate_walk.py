@@ -44,6 +44,11 @@ def register(app: typer.Typer) -> None:
         json_out: bool = typer.Option(
             False, "--json", help="Print what was written as one JSON object."
         ),
+        print_config: bool = typer.Option(
+            False,
+            "--print-config",
+            help="Print the effective WalkConfig as YAML and exit (a --config template).",
+        ),
     ) -> None:
         """Simulate a walk of the shank-worn unit with ground truth (same bag format as the device).
 
@@ -74,6 +79,11 @@ def register(app: typer.Typer) -> None:
         if gait:
             top["gait"] = dataclasses.replace(cfg.gait, **gait)
         cfg = cfg.replace(**top)
+        if print_config:
+            import yaml
+
+            typer.echo(yaml.safe_dump({"walk": cfg.to_dict()}, sort_keys=False).rstrip())
+            return
         if out.exists():
             raise InputError(f"{out} exists; choose a new output path")
         show = sys.stderr.isatty() and not json_out

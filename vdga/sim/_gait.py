@@ -303,7 +303,7 @@ class WalkKinematics:
         c4 = -15 * (P1 - P0) + 8 * V0 + 7 * V1 + 1.5 * A0 - A1
         c5 = 6 * (P1 - P0) - 3 * V0 - 3 * V1 - 0.5 * A0 + 0.5 * A1
         self._swing_coef = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, 3)
-        rise = np.maximum(p1[:, 2] - p0[:, 2], 0.0)
+        rise = np.abs(p1[:, 2] - p0[:, 2])
         # On stairs lift the foot over the nosing of the step in between.
         self._clearance = g.swing_clearance_m + (
             0.6 * rise if self.terrain.tread_m > 0 else 0.0 * rise
