@@ -123,36 +123,45 @@ def bench(camera: PinholeCamera, frames, repeats: int, iterations: int, label: s
         "vdga_dissertation": NormalRansacGround(config=GroundConfig.dissertation(), random_state=0),
     }
     times = {k: [] for k in ["open3d", *ests]}
+    cpu = {k: [] for k in times}
     errs = {k: [] for k in times}
     herrs = {k: [] for k in times}
     perf = time.perf_counter
+    # CPU time of this thread as well as wall time: with one thread per library, CPU time is
+    # the work done, and on a shared machine it is much less noisy than wall time.
+    tcpu = time.thread_time
     for rep in range(repeats + 1):  # repetition 0 warms caches and is not counted
         for i, (z, n_true, h_true, g_c) in enumerate(frames):
-            t0 = perf()
+            c0, t0 = tcpu(), perf()
             n, h = o3d_pipe.run(imgs[i])
-            t1 = perf()
+            t1, c1 = perf(), tcpu()
             if rep:
                 times["open3d"].append(t1 - t0)
+                cpu["open3d"].append(c1 - c0)
                 errs["open3d"].append(angle_deg(n, n_true))
                 herrs["open3d"].append(abs(h - h_true))
             for name, est in ests.items():
                 g = g_c if name == "vdga_gravity" else None
                 est.reset()  # no previous-frame seed: frames are independent here
-                t0 = perf()
+                c0, t0 = tcpu(), perf()
                 est.estimate(z, camera, gravity_c=g)
-                t1 = perf()
+                t1, c1 = perf(), tcpu()
                 if rep:
                     times[name].append(t1 - t0)
+                    cpu[name].append(c1 - c0)
                     p = est.plane_
                     errs[name].append(angle_deg(p.normal_c, n_true) if p.ok else float("nan"))
                     herrs[name].append(abs(p.height_m - h_true) if p.ok else float("nan"))
     res = {"size": label, "frames": len(frames), "repeats": repeats, "stride": ests["vdga"].stride_}
     base = np.median(times["open3d"])
+    base_cpu = np.median(cpu["open3d"])
     for k in times:
         e = np.asarray(errs[k])
         res[k] = {
             "median_ms": 1e3 * float(np.median(times[k])),
             "speedup_vs_open3d": float(base / np.median(times[k])),
+            "median_cpu_ms": 1e3 * float(np.median(cpu[k])),
+            "cpu_speedup_vs_open3d": float(base_cpu / np.median(cpu[k])),
             "normal_err_median_deg": float(np.nanmedian(e)),
             "normal_err_p95_deg": float(np.nanpercentile(e, 95)),
             "height_err_median_mm": 1e3 * float(np.nanmedian(herrs[k])),
@@ -180,13 +189,14 @@ def main(argv=None) -> int:
     if a.json:
         print(json.dumps(results, indent=2))
         return 0
-    print(f"{'size':8s} {'pipeline':18s} {'median ms':>9s} {'x open3d':>8s} "
+    print(f"{'size':8s} {'pipeline':18s} {'wall ms':>8s} {'x open3d':>8s} {'cpu ms':>7s} {'x open3d':>8s} "
           f"{'n err med':>9s} {'n err p95':>9s} {'h err mm':>8s} {'failed':>6s}")  # fmt: skip
     for r in results:
         for k in ("open3d", "vdga", "vdga_gravity", "vdga_dissertation"):
             v = r[k]
             print(
-                f"{r['size']:8s} {k:18s} {v['median_ms']:9.3f} {v['speedup_vs_open3d']:8.2f} "
+                f"{r['size']:8s} {k:18s} {v['median_ms']:8.3f} {v['speedup_vs_open3d']:8.2f} "
+                f"{v['median_cpu_ms']:7.3f} {v['cpu_speedup_vs_open3d']:8.2f} "
                 f"{v['normal_err_median_deg']:9.3f} {v['normal_err_p95_deg']:9.3f} "
                 f"{v['height_err_median_mm']:8.2f} {v['failed_frames']:6d}"
             )

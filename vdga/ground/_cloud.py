@@ -32,6 +32,9 @@ _PAIR0 = np.array([0, 0, 1])
 _PAIR1 = np.array([1, 2, 2])
 _CYC1 = np.array([1, 2, 0])
 _CYC2 = np.array([2, 0, 1])
+# Upper-triangle index pairs of a symmetric 3x3 matrix: 00, 01, 02, 11, 12, 22.
+_I6 = np.array([0, 0, 0, 1, 1, 2])
+_J6 = np.array([0, 1, 2, 1, 2, 2])
 
 
 def auto_stride(camera: PinholeCamera, config: GroundConfig) -> int:
@@ -215,43 +218,43 @@ def voxelize(depth: np.ndarray, scale: float, grid: VoxelGrid, config: GroundCon
         cx = np.bincount(inv, x, m) / counts
         cy = np.bincount(inv, y, m) / counts
         cz = np.bincount(inv, z, m) / counts
-        normals, curvature = _normals(keys, cx, cy, cz, grid)
+        cen = np.stack([cx, cy, cz], 1)
+        normals, curvature = _normals(keys, cen, grid)
     finally:
         lut[keys] = -1
-    return VoxelCloud(n, keys, counts, np.stack([cx, cy, cz], 1), normals, curvature)
+    return VoxelCloud(n, keys, counts, cen, normals, curvature)
 
 
-def _normals(keys, cx, cy, cz, grid: VoxelGrid):
-    """Normals of voxel centroids from the 3x3x3 block of cells around each voxel's cell."""
+def _normals(keys, cen, grid: VoxelGrid):
+    """Normals of voxel centroids (M, 3) from the 3x3x3 block of cells around each voxel's cell."""
     m = keys.size
-    nx, ny, _ = grid.dims
     f = grid.f
-    kx = keys % nx
-    kyz = keys // nx
-    ky = kyz % ny
-    kz = kyz // ny
-    cnx, cny, _ = grid.cdims
-    ckey = (kx // f + 1) + cnx * ((ky // f + 1) + cny * (kz // f + 1))
     # Centre the coordinates (float64 sums of products then stay exact to ~1e-12 m^2).
-    mx, my, mz = cx.mean(), cy.mean(), cz.mean()
-    px, py, pz = cx - mx, cy - my, cz - mz
+    p = cen - cen.mean(axis=0)
     if f == 1:
         # Cells are voxels, and grid.vlut already maps their keys (set by voxelize).
         lut, cell_keys, vcell = grid.vlut, keys, None
         offsets = grid.voffsets
-        mom = np.stack(
-            [np.ones(m), px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz], 1
-        )
+        mom = np.concatenate([np.ones((m, 1)), p, p[:, _I6] * p[:, _J6]], axis=1)
     else:
+        nx, ny, _ = grid.dims
+        kx = keys % nx
+        kyz = keys // nx
+        ky = kyz % ny
+        kz = kyz // ny
+        cnx, cny, _ = grid.cdims
+        ckey = (kx // f + 1) + cnx * ((ky // f + 1) + cny * (kz // f + 1))
         ccount = np.bincount(ckey, minlength=grid.csize)
         cell_keys = np.flatnonzero(ccount > 0)
         lut, offsets = grid.clut, grid.coffsets
         lut[cell_keys] = np.arange(cell_keys.size)
         vcell = lut[ckey]
         k = cell_keys.size
-        w = (px, py, pz, px * px, px * py, px * pz, py * py, py * pz, pz * pz)
+        w = np.concatenate([p, p[:, _I6] * p[:, _J6]], axis=1)
         mom = np.stack(
-            [ccount[cell_keys].astype(np.float64)] + [np.bincount(vcell, a, k) for a in w], 1
+            [ccount[cell_keys].astype(np.float64)]
+            + [np.bincount(vcell, w[:, j], k) for j in range(9)],
+            1,
         )
     k = cell_keys.size
     # Neighbourhood sums as one sparse (K x K) 0/1 matrix times the (K, 10) moments: the
@@ -259,26 +262,23 @@ def _normals(keys, cx, cy, cz, grid: VoxelGrid):
     nb = lut[cell_keys[:, None] + offsets[None, :]]  # (K, 27)
     if f != 1:
         lut[cell_keys] = -1
-    ok = nb >= 0
-    cols = nb[ok]
-    indptr = np.zeros(k + 1, dtype=np.int64)
-    np.cumsum(ok.sum(axis=1), out=indptr[1:])
-    adj = csr_matrix((np.ones(cols.size), cols, indptr), shape=(k, k))
-    s = (adj @ mom).T  # (10, K)
-    cnt = s[0]
-    ex, ey, ez = s[1] / cnt, s[2] / cnt, s[3] / cnt
-    a00 = s[4] / cnt - ex * ex
-    a01 = s[5] / cnt - ex * ey
-    a02 = s[6] / cnt - ex * ez
-    a11 = s[7] / cnt - ey * ey
-    a12 = s[8] / cnt - ey * ez
-    a22 = s[9] / cnt - ez * ez
-    lam, vec = smallest_eigvec_sym3(a00, a01, a02, a11, a12, a22)
-    tr = a00 + a11 + a22
+    # Every row keeps its 27 slots; empty ones point at an extra all-zero row K (no boolean
+    # compaction, and indptr is a plain range).
+    cols = np.where(nb < 0, k, nb).ravel()
+    nnb = offsets.size
+    adj = csr_matrix((np.ones(cols.size), cols, np.arange(0, nnb * k + 1, nnb)), shape=(k, k + 1))
+    s = adj @ np.concatenate([mom, np.zeros((1, 10))])  # (K, 10)
+    cnt = s[:, 0]
+    s = s[:, 1:] / cnt[:, None]
+    e = s[:, :3]
+    # Covariance upper triangles (00, 01, 02, 11, 12, 22), one row each: (6, K).
+    a = np.ascontiguousarray((s[:, 3:] - e[:, _I6] * e[:, _J6]).T)
+    lam, vec = smallest_eigvec_sym3(*a)
+    tr = a[0] + a[3] + a[5]
     with np.errstate(divide="ignore", invalid="ignore"):
-        curv = np.where(tr > 0, lam / tr, 1.0)
-    # Fewer than 3 neighbours: no normal.
-    bad = (cnt < 3) | ~np.isfinite(vec[:, 0])
+        curv = lam / tr
+    # Fewer than 3 neighbours, or no spread: no normal.
+    bad = (cnt < 3) | ~(tr > 0) | ~np.isfinite(vec[:, 0])
     vec[bad] = np.nan
     curv[bad] = 1.0
     if vcell is None:

@@ -69,6 +69,9 @@ class GroundConfig:
         After the refits the inliers are split across their longest in-plane axis; when the
         two halves' planes differ by more than this (the foot of a ramp, both surfaces inside
         the band) the half nearer the camera wins. 0 disables.
+    kink_min_rms_m : float
+        The kink split is tried only when the inliers' RMS distance to the plane exceeds
+        this, metres (flat floors' voxel centroids: ~1 mm; a plane across a 6 deg kink: 3-6 mm).
     min_inliers : int
         Fewer inlier voxels than this -> ``no_plane``.
     min_quality : float
@@ -121,6 +124,7 @@ class GroundConfig:
     refit_distance_threshold_m: float = 0.02
     refit_max_curvature: float = 1.0
     kink_angle_deg: float = 2.0
+    kink_min_rms_m: float = 0.002
     min_inliers: int = 25
     min_quality: float = 0.25
     min_extent_m: float = 0.15
@@ -176,6 +180,8 @@ class GroundConfig:
             raise ConfigError(
                 "ground needs at least one hypothesis (max_iterations + normal_hypotheses)"
             )
+        if not 0.0 <= self.kink_min_rms_m < 1.0:
+            raise ConfigError("ground.kink_min_rms_m must be in [0, 1) m")
         if not 0.0 <= self.kink_angle_deg < 90.0:
             raise ConfigError("ground.kink_angle_deg must be in [0, 90)")
         if not 0.0 < self.lowest_min_score_ratio <= 1.0:

@@ -17,6 +17,8 @@ from vdga.ground._ransac import fit_plane
 
 __all__ = ["GroundEstimator", "NormalRansacGround"]
 
+_DEFAULT_CONFIG = GroundConfig()
+
 
 class GroundEstimator(Estimator):
     """Family base: ``estimate(depth_m, camera, gravity_c=None) -> self`` sets ``plane_``.
@@ -134,7 +136,7 @@ class NormalRansacGround(GroundEstimator):
         -------
         self
         """
-        config = self.config if self.config is not None else GroundConfig()
+        config = self.config if self.config is not None else _DEFAULT_CONFIG
         if not isinstance(camera, PinholeCamera):
             raise InputError(f"camera must be a PinholeCamera, got {type(camera).__name__}")
         if "_rng" not in self.__dict__:

@@ -13,6 +13,14 @@ from vdga.ground._plane import PlaneEstimate
 
 __all__ = ["fit_plane"]
 
+# Cyclic component orders: (u x v)_i = u_{i+1} v_{i+2} - u_{i+2} v_{i+1}.
+_CYC1 = np.array([1, 2, 0])
+_CYC2 = np.array([2, 0, 1])
+# Upper triangle (00, 01, 02, 11, 12, 22) of a symmetric 3x3 matrix and its full layout.
+_I6 = np.array([0, 0, 0, 1, 1, 2])
+_J6 = np.array([0, 1, 2, 1, 2, 2])
+_SYM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+
 
 def _orient(n: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Flip planes ``n . x + d = 0`` so that ``d >= 0`` (normal toward the camera)."""
@@ -33,8 +41,10 @@ def _hypotheses(P, N, rng, config: GroundConfig, prev):
     if config.max_iterations:
         idx = rng.integers(0, m, size=(config.max_iterations, 3))
         a, b, c = P[idx[:, 0]], P[idx[:, 1]], P[idx[:, 2]]
-        n = np.cross(b - a, c - a)
-        nrm = np.linalg.norm(n, axis=1)
+        u, v = b - a, c - a
+        # Cross product by columns (np.cross costs more in overhead than the arithmetic).
+        n = u[:, _CYC1] * v[:, _CYC2] - u[:, _CYC2] * v[:, _CYC1]
+        nrm = np.sqrt((n * n).sum(axis=1))
         with np.errstate(invalid="ignore", divide="ignore"):
             n = n / nrm[:, None]
             # |cos| between each sample voxel's normal and the plane's, shape (H, 3).
@@ -91,29 +101,43 @@ def _refit(P, w, full: bool = False):
     return n, d, lam
 
 
-def _unbend(P, w, sel, config: GroundConfig):
+def _planes_of_groups(Ps, W):
+    """Weighted TLS planes of several weightings W (G, K) of points Ps (K, 3) at once."""
+    sw = W.sum(axis=1)
+    mean = (W @ Ps) / sw[:, None]
+    S2 = (W @ (Ps[:, _I6] * Ps[:, _J6])) / sw[:, None] - mean[:, _I6] * mean[:, _J6]  # (G, 6)
+    _, vec = np.linalg.eigh(S2[:, _SYM])
+    return vec[:, :, 0], mean
+
+
+def _unbend(P, w, sel, config: GroundConfig, vec_in):
     """Split the inliers across each in-plane axis; if the two halves' planes differ by more
     than ``kink_angle_deg`` (a ramp's foot, both surfaces inside the band), return the plane
     of the half nearer the camera (of the more bent split), else None.
+
+    ``vec_in`` (3, 3): eigenvectors of the inliers' covariance (columns, ascending).
     """
     idx = np.flatnonzero(sel)
     if idx.size < 2 * max(3, config.min_inliers // 2):
         return None
     Ps, ws = P[idx], w[idx]
-    _, _, _, mean, vec = _refit(Ps, ws, full=True)
-    best, cos_best = None, np.cos(np.radians(config.kink_angle_deg))
-    for axis in (1, 2):
-        side = (Ps - mean) @ vec[:, axis] > 0
-        if side.sum() < 3 or (~side).sum() < 3:
-            continue
-        na, da, _ = _refit(Ps[side], ws[side])
-        nb, db, _ = _refit(Ps[~side], ws[~side])
-        c = abs(na @ nb)
-        if c < cos_best:
-            cos_best = c
-            near_a = np.linalg.norm(Ps[side].mean(axis=0)) < np.linalg.norm(Ps[~side].mean(axis=0))
-            best = (na, da) if near_a else (nb, db)
-    return best
+    mean = (ws @ Ps) / ws.sum()
+    u = (Ps - mean) @ vec_in[:, 1:]  # (K, 2) in-plane coordinates
+    side = u > 0
+    if side.sum(axis=0).min() < 3 or (~side).sum(axis=0).min() < 3:
+        return None
+    # Four halves (axis 1 +/-, axis 2 +/-), all fitted in one batch.
+    W = np.stack([side[:, 0], ~side[:, 0], side[:, 1], ~side[:, 1]]) * ws
+    n, m = _planes_of_groups(Ps, W)
+    cos = np.abs(np.einsum("ij,ij->i", n[0::2], n[1::2]))  # per axis
+    a = int(np.argmin(cos))
+    if cos[a] >= np.cos(np.radians(config.kink_angle_deg)):
+        return None
+    i, j = 2 * a, 2 * a + 1
+    k = i if np.linalg.norm(m[i]) < np.linalg.norm(m[j]) else j
+    nk = n[k]
+    dk = -float(nk @ m[k])
+    return (nk, dk) if dk >= 0 else (-nk, -dk)
 
 
 def _largest_cluster(keys: np.ndarray, sel: np.ndarray, grid: VoxelGrid) -> np.ndarray:
@@ -216,15 +240,26 @@ def fit_plane(
     rthr = min(config.refit_distance_threshold_m, config.distance_threshold_m)
     # Voxels whose neighbourhood bends (edges of steps and boxes) do not enter the refits.
     flat = curv <= config.refit_max_curvature
+    vec = None
     for _ in range(config.refit_iterations):
         if sel.sum() < 3:
             break
-        bn, bd, lam = _refit(P[sel], w[sel])
+        bn, bd, lam, _, vec = _refit(P[sel], w[sel], full=True)
         sel = _inliers(P, N, curv, bn[None, :], np.array([bd]), config, cos_thr, rthr)[0][0]
         sel &= flat
     for _ in range(2 if config.kink_angle_deg > 0 else 0):
         # Up to twice: after one split the re-selected band still reaches across the kink.
-        half = _unbend(P, w, sel, config) if sel.sum() >= 6 else None
+        # Only bent-looking fits are split: a plane across a kink leaves residuals of
+        # several mm, a flat floor's voxel centroids ~1 mm.
+        if sel.sum() < 6:
+            break
+        res = P[sel] @ bn + bd
+        ws = w[sel]
+        if (ws * res * res).sum() < ws.sum() * config.kink_min_rms_m**2:
+            break
+        # In-plane axes of the last refit (its inliers differ from sel by a few voxels).
+        vec_in = vec if vec is not None else _refit(P[sel], ws, full=True)[4]
+        half = _unbend(P, w, sel, config, vec_in)
         if half is None:
             break
         sel = _inliers(P, N, curv, half[0][None, :], np.array([half[1]]), config, cos_thr, rthr)[0][
@@ -233,7 +268,7 @@ def fit_plane(
         sel &= flat
         if sel.sum() < 3:
             break
-        bn, bd, lam = _refit(P[sel], w[sel])
+        bn, bd, lam, _, vec = _refit(P[sel], w[sel], full=True)
         sel = _inliers(P, N, curv, bn[None, :], np.array([bd]), config, cos_thr, rthr)[0][0]
         sel &= flat
     if config.largest_cluster and sel.sum() >= 3:
