@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--terrain", default="hallway")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--image-every", type=int, default=1)
-    ap.add_argument("--max-rate", type=float, default=15.0,
+    ap.add_argument("--max-rate", type=float, default=5.0,
                     help="visual rate limit, Hz (vdga view's default); 0 = every frame")  # fmt: skip
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)

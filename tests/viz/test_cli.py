@@ -36,10 +36,12 @@ def test_view_saves_and_reports(walk, tmp_path, capsys, monkeypatch):
     assert rep["frames_processed"] == rep["frames_read"] == 20 and rep["frames_dropped"] == 0
     assert rep["viewer_spawned"] is False and "no display" in rep["warnings"][0]
     s = read_rrd_summary(rrd)
-    assert s.rows[Paths.DEPTH] == 20 and s.rows[Paths.GYRO] == 200
+    # The 3-D views at the default 5 Hz of a 10 Hz camera; series complete.
+    assert s.rows[Paths.DEPTH] == s.rows[Paths.CAMERA] == 10 and s.rows[Paths.GYRO] == 200
+    assert s.rows[Paths.HEIGHT] == 20
     # A saved .rrd opens again: without a display, `vdga view FILE.rrd` summarises it.
     code, out, _ = _run(capsys, ["view", str(rrd), "--json"])
-    assert json.loads(out)["rows"][Paths.CLOUD] == 20
+    assert json.loads(out)["rows"][Paths.CLOUD] == 10
 
 
 def test_view_without_any_sink_falls_back_to_a_file(walk, tmp_path, capsys, monkeypatch):
@@ -50,13 +52,13 @@ def test_view_without_any_sink_falls_back_to_a_file(walk, tmp_path, capsys, monk
     assert code in (0, None)
     assert "no viewer; writing" in err
     s = read_rrd_summary(tmp_path / "walk.rrd")
-    assert s.rows[Paths.DEPTH] == 20 and Paths.CLOUD not in s.rows  # --raw: no ground fit
+    assert s.rows[Paths.DEPTH] == 10 and Paths.CLOUD not in s.rows  # --raw: no ground fit
 
 
 def test_live_realtime_counts(walk, tmp_path, capsys):
     rrd = tmp_path / "l.rrd"
     argv = ["live", "--source", f"bag:{walk}", "--realtime", "--speed", "4",
-            "--save", str(rrd), "--json"]  # fmt: skip
+            "--max-rate", "0", "--save", str(rrd), "--json"]  # fmt: skip
     code, out, _ = _run(capsys, argv)
     assert code in (0, None)
     rep = json.loads(out)

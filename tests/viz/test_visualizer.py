@@ -204,7 +204,7 @@ def test_unreadable_rrd_is_an_input_error(tmp_path):
         read_rrd_summary(tmp_path / "missing.rrd")
 
 
-def test_visual_rate_limit_thins_heavy_visuals_by_sensor_time(tmp_path):
+def test_visual_rate_limit_thins_3d_views_by_sensor_time(tmp_path):
     frame_ns = T0_NS + np.round(np.arange(45) * 1e9 / 45).astype(np.int64)  # 1 s at 45 fps
 
     def run(viz):
@@ -218,6 +218,7 @@ def test_visual_rate_limit_thins_heavy_visuals_by_sensor_time(tmp_path):
     s = read_rrd_summary(_write(tmp_path, run, max_visual_rate_hz=15.0))
     for ent in (Paths.DEPTH, Paths.CLOUD, Paths.PLANE):
         assert s.rows[ent] == 15, ent  # every 3rd frame
-    assert s.rows[Paths.CAMERA] == s.rows[Paths.HEIGHT] == 45  # never thinned
+    assert s.rows[Paths.CAMERA] == 15
+    assert s.rows[Paths.HEIGHT] == 45  # time series are never thinned
     with pytest.raises(InputError, match="max_visual_rate_hz must be > 0"):
         RerunVisualizer(open_recording_stream()[0], max_visual_rate_hz=0.0)

@@ -11,8 +11,8 @@ import typer
 _SAVE_HELP = "Also write the Rerun recording to this .rrd file (works without a display)."
 _SERVE_HELP = "Serve Rerun's web viewer from this process (open the printed address)."
 _RATE_HELP = (
-    "Log images, clouds and the plane patch at most this often (Hz of sensor time; 0 = every "
-    "frame). Poses and all time series are always logged at full rate."
+    "Log the 3-D views (images, cloud, plane patch, camera pose) at most this often (Hz of "
+    "sensor time; 0 = every frame). All time series are always complete."
 )
 _CONNECT_HELP = "Send to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy."
 
@@ -148,7 +148,7 @@ def register(app: typer.Typer) -> None:
         image_every: int = typer.Option(
             1, "--image-every", min=1, help="Log every n-th depth/intensity image."
         ),
-        max_rate: float = typer.Option(15.0, "--max-rate", min=0.0, help=_RATE_HELP),
+        max_rate: float = typer.Option(5.0, "--max-rate", min=0.0, help=_RATE_HELP),
         json_out: bool = typer.Option(False, "--json", help="Print the run's counts as JSON."),
     ) -> None:
         """Process a recording and show it in Rerun: depth, cloud with fitted ground, IMU, FSR, phase.
@@ -205,7 +205,7 @@ def register(app: typer.Typer) -> None:
         image_every: int = typer.Option(
             1, "--image-every", min=1, help="Log every n-th depth/intensity image."
         ),
-        max_rate: float = typer.Option(15.0, "--max-rate", min=0.0, help=_RATE_HELP),
+        max_rate: float = typer.Option(5.0, "--max-rate", min=0.0, help=_RATE_HELP),
         json_out: bool = typer.Option(
             False, "--json", help="Print frame, drop and latency counts as JSON."
         ),

@@ -101,9 +101,11 @@ class RerunVisualizer:
         Log every n-th depth/intensity image (clouds, poses and series are not thinned).
         Images dominate a ``.rrd``'s size (224 x 171 float32 = 150 kB a frame).
     max_visual_rate_hz : float, optional
-        Log depth, intensity, cloud and plane patch at most this often in sensor time (e.g.
-        15 Hz: every 3rd frame of a 45 fps camera); poses and every time series stay at full
-        rate. Rate-based, so a caller's own thinning does not compound with it. None: no limit.
+        Log the 3-D views (depth, intensity, cloud, plane patch, camera pose) at most this
+        often in sensor time (e.g. 15 Hz: every 3rd frame of a 45 fps camera); every time
+        series stays complete. Rate-based, so a caller's own thinning does not compound with
+        it. None: no limit. Each logged view costs 0.1-0.7 ms of CPU here (a 224 x 171 depth
+        image the most), against about 1.5 ms of processing a frame.
     flush_samples : int, default 2000
         Send a series' buffer once it holds this many samples.
     flush_interval_s : float, default 0.5
@@ -243,6 +245,8 @@ class RerunVisualizer:
         T = np.asarray(T_world_cam, dtype=np.float64)
         if T.shape != (4, 4):
             raise InputError(f"T_world_cam must be 4x4, got shape {T.shape}")
+        if not self._due("pose", stamp_ns):
+            return
         self._set_time(stamp_ns)
         self.recording.log(Paths.CAMERA, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
 
