@@ -113,7 +113,6 @@ def draw_figure(recording: Path, rrd: Path, out: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     from vdga.io import open_recording
     from vdga.records import StreamKind
