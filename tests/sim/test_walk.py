@@ -173,17 +173,18 @@ def test_hallway_course_turns():
     course = sim.terrain.course_length_m
     s = path.s[path.s <= course]
     h = path.heading[: len(s)]
-    # Count 90 deg corners: heading changes per corner on the fillet arcs.
+    # Count 90 deg corners: runs of same-sign heading change along the fillet arcs (corners
+    # whose arcs touch turn opposite ways, so a sign change separates them).
     dh = np.diff(h)
-    turning = np.abs(dh) > 1e-4
-    edges = np.flatnonzero(np.diff(turning.astype(int)) == 1)
-    ends = np.flatnonzero(np.diff(turning.astype(int)) == -1)
-    turns = np.array([h[e + 1] - h[b + 1] for b, e in zip(edges, ends, strict=False)])
-    right = np.sum(np.abs(turns + np.pi / 2) < 0.05)
-    left = np.sum(np.abs(turns - np.pi / 2) < 0.05)
+    sgn = np.where(np.abs(dh) > 1e-5, np.sign(dh), 0.0)
+    change = np.flatnonzero(np.diff(sgn) != 0) + 1
+    runs = np.split(np.arange(len(dh)), change)
+    turns = np.array([dh[r].sum() for r in runs if sgn[r[0]] != 0])
+    right = int(np.sum(np.abs(turns + np.pi / 2) < 0.05))
+    left = int(np.sum(np.abs(turns - np.pi / 2) < 0.05))
     assert right == 18 and left == 18
     assert 80 < sim.duration_s < 130
-    assert course == pytest.approx(131.0, abs=3.0)
+    assert course == pytest.approx(124.0, abs=3.0)  # 2 x 68 m minus the corners cut
 
 
 # -- determinism, config ---------------------------------------------------------------------

@@ -104,6 +104,8 @@ class GaitConfig:
         Relative random variation of the template amplitude from stride to stride.
     turn_radius_m : float
         Radius of the path's corners (hallway turns).
+    turn_stride_reduction : float
+        Strides shorten through turns by ``1 / (1 + c |heading change over the stride|)``.
     foot : FootConfig
         Shoe geometry.
     """
@@ -129,7 +131,8 @@ class GaitConfig:
     impact_decay_s: float = 0.012
     stride_jitter: float = 0.04
     shank_length_m: float = 0.42
-    turn_radius_m: float = 0.6
+    turn_radius_m: float = 1.0
+    turn_stride_reduction: float = 0.3
     foot: FootConfig = field(default_factory=FootConfig)
 
 
@@ -357,8 +360,8 @@ class TerrainConfig:
     stair_steps: int = 6
     landing_length_m: float = 3.0
     clutter_boxes_per_m: float = 0.6
-    hallway_size_m: tuple[float, float] = (19.0, 11.0)
-    hallway_notch_m: tuple[float, float] = (3.0, 1.4)
+    hallway_size_m: tuple[float, float] = (18.0, 10.0)
+    hallway_notch_m: tuple[float, float] = (4.0, 2.0)
     hallway_half_width_m: float = 1.0
     wall_height_m: float = 2.5
     floor_albedo: float = 0.6

@@ -13,7 +13,8 @@ Model
 - Swing: the knee moves on a quintic Hermite path from its toe-off state (position,
   velocity, acceleration) to the next heel-strike state, plus a clearance bump; the ankle
   hangs from it along the shank; C2 throughout.
-- Shank orientation: ``R_WK = Rz(yaw) Ry(-(slope + theta)) Rx(frontal) Rz(axial)`` with shank
+- Shank orientation: ``R_WK = Rz(yaw) Ry(-(slope + theta)) Rx(frontal) Rz(axial)`` (yaw a
+  smooth spline through the planted feet's headings) with shank
   frame K (x forward, y left, z up from ankle to knee) and theta the template's sagittal angle
   (positive: ankle ahead of knee).
 - Heel-strike transient: a damped oscillation of the shank along its axis after each contact.
@@ -26,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from vdga.sim._config import GaitConfig
@@ -159,9 +161,13 @@ class WalkKinematics:
         s_list = np.zeros(len(t_hs))
         s_list[0] = -float(np.sum(lengths[:n_before]))
         prev_step = False
+        path = tr.path
         for i in range(1, len(t_hs)):
             if intervals is None:
-                s_list[i] = s_list[i - 1] + lengths[i - 1]
+                # Shorter strides through turns: by 1 / (1 + c |heading change|) over the stride.
+                L = lengths[i - 1]
+                h = path.evaluate(np.array([s_list[i - 1], s_list[i - 1] + L]))[1]
+                s_list[i] = s_list[i - 1] + L / (1.0 + g.turn_stride_reduction * abs(h[1] - h[0]))
             else:
                 s_list[i], prev_step = self._snap(
                     intervals, s_list[i - 1], lengths[i - 1], prev_step
@@ -184,7 +190,11 @@ class WalkKinematics:
         heel_xy = xy - g.step_width_m * left  # right foot
         z, plane, slope = tr.support(heel_xy)
         self.heel_w = np.column_stack([heel_xy, z])
-        self.yaw = heading
+        self.yaw = heading  # unwrapped (the path's heading is)
+        # The shank turns smoothly through the strides (C2 spline through the foot headings at
+        # mid-stance); the ankle's axial freedom takes up the difference to the planted foot.
+        t_mid = self._time_of_phase(ks + 0.5 * g.toe_off_phase)
+        self._shank_yaw = CubicSpline(t_mid, heading)
         self.slope = slope if tr.profile is not None else np.zeros(len(s_list))
         self.plane_at_heel = plane
         self.s_heel = s_list
@@ -255,7 +265,7 @@ class WalkKinematics:
         k_abs = np.floor(Phi).astype(int)
         u = Phi - k_abs
         swing = u >= self.gait.toe_off_phase
-        theta, yaw, slope, axial, frontal = self._angles(t, Phi, k_abs - self.k0, u, swing)
+        theta, yaw, slope, axial, frontal, _ = self._angles(t, Phi, k_abs - self.k0, u, swing)
         return self._compose(yaw, slope, theta, frontal, axial)
 
     @staticmethod
@@ -308,10 +318,6 @@ class WalkKinematics:
         self._clearance = g.swing_clearance_m + (
             0.6 * rise if self.terrain.tread_m > 0 else 0.0 * rise
         )
-        # Unwrapped foot yaw between strides.
-        self.yaw = np.concatenate(
-            [[self.yaw[0]], self.yaw[0] + np.cumsum(np.angle(np.exp(1j * np.diff(self.yaw))))]
-        )
 
     def _impact_shape(self, tau: np.ndarray) -> np.ndarray:
         """Displacement of the heel-strike transient per unit peak acceleration, metres:
@@ -343,7 +349,8 @@ class WalkKinematics:
         w = np.zeros_like(u)
         w[swing] = _smoothstep((u[swing] - g.toe_off_phase) / (1.0 - g.toe_off_phase))
         k1 = np.minimum(k_idx + 1, len(self.yaw) - 1)
-        yaw = self.yaw[k_idx] + w * (self.yaw[k1] - self.yaw[k_idx])
+        foot_yaw = self.yaw[k_idx] + w * (self.yaw[k1] - self.yaw[k_idx])
+        yaw = self._shank_yaw(t)
         slope = self.slope[k_idx] + w * (self.slope[k1] - self.slope[k_idx])
         two_pi_u = 2 * np.pi * u
         # Internal/external rotation: internal through loading, external by push-off, back in swing.
@@ -353,7 +360,7 @@ class WalkKinematics:
         frontal = np.radians(g.frontal_rotation_deg) * (
             np.sin(two_pi_u - 0.8) + 0.3 * np.sin(2 * two_pi_u)
         )
-        return theta, yaw, slope, axial, frontal
+        return theta, yaw, slope, axial, frontal, foot_yaw
 
     # -- evaluation -----------------------------------------------------------------------------
     def state(self, t_s: np.ndarray) -> ShankState:
@@ -368,7 +375,7 @@ class WalkKinematics:
         u = Phi - k_abs
         swing = u >= g.toe_off_phase
         stance = ~swing
-        theta, yaw, slope, axial, frontal = self._angles(t, Phi, k_idx, u, swing)
+        theta, yaw, slope, axial, frontal, foot_yaw = self._angles(t, Phi, k_idx, u, swing)
 
         ankle = np.empty((len(t), 3))
         origin = np.empty((len(t), 3))
@@ -413,7 +420,7 @@ class WalkKinematics:
         R_shank = self._compose(yaw, slope, theta, frontal, axial)
         axis = R_shank.apply(np.array([0.0, 0.0, 1.0]))
         ankle = ankle + bump[:, None] * axis
-        R_foot = Rotation.from_euler("ZY", np.column_stack([yaw, -(slope + beta)]))
+        R_foot = Rotation.from_euler("ZY", np.column_stack([foot_yaw, -(slope + beta)]))
         if swing.any():
             origin[swing] = ankle[swing] - R_foot[swing].apply(
                 np.array([f.ankle_x_m, 0.0, f.ankle_z_m])

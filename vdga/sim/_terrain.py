@@ -261,14 +261,14 @@ def _hallway_polygon(ts: TerrainConfig) -> np.ndarray:
 
     A rectangle with one corner cut and three edge notches: walked once each way this gives
     the dissertation's 18 right and 18 left turns; with the default sizes the perimeter is
-    68.4 m (the dissertation: 225 ft = 68.6 m).
+    68.0 m (the dissertation: 225 ft = 68.6 m).
     """
     X, Y = ts.hallway_size_m
     w, d = ts.hallway_notch_m
     c = w  # corner cut size
     bx = 0.3 * X  # bottom notch start
-    tx = 0.55 * X  # top notch start (walked towards -x)
-    ly = 0.4 * Y  # left notch start (walked towards -y)
+    tx = 0.3 * X  # top notch start (walked towards -x)
+    ly = 0.3 * Y  # left notch start (walked towards -y)
     return np.array([
         (0.0, 0.0), (bx, 0.0), (bx, d), (bx + w, d), (bx + w, 0.0),
         (X, 0.0), (X, Y - c), (X - c, Y - c), (X - c, Y),
