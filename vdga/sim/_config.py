@@ -86,8 +86,13 @@ class GaitConfig:
         End of the heel rocker and start of the toe rocker (phase).
     heel_strike_foot_deg, toe_off_foot_deg : float
         Sole angle to the surface at heel strike (toe up, +) and at toe-off (heel up, -).
+    step_down_foot_deg : float
+        Sole angle at initial contact of a stride that steps down (stairs): negative, the
+        forefoot lands first and the foot rolls down onto the heel.
     swing_clearance_m : float
         Extra knee (and so ankle) lift in early swing on top of the smooth swing path.
+    stair_lift_m : float
+        Extra early-swing lift on stairs (plus half the step height of the stride).
     swing_dorsiflexion_deg : float
         Ankle dorsiflexion reached in early swing (toe clearance).
     step_width_m : float
@@ -121,8 +126,10 @@ class GaitConfig:
     heel_off_phase: float = 0.36
     heel_strike_foot_deg: float = 15.0
     toe_off_foot_deg: float = -55.0
+    step_down_foot_deg: float = -15.0
     swing_clearance_m: float = 0.09
     swing_dorsiflexion_deg: float = 8.0
+    stair_lift_m: float = 0.15
     step_width_m: float = 0.09
     axial_rotation_deg: float = 10.0
     frontal_rotation_deg: float = 5.0

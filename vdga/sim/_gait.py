@@ -198,6 +198,11 @@ class WalkKinematics:
         self.slope = slope if tr.profile is not None else np.zeros(len(s_list))
         self.plane_at_heel = plane
         self.s_heel = s_list
+        # Stepping down (stairs): land on the forefoot, toe down.
+        self.step_down = np.concatenate([[False], np.diff(self.heel_w[:, 2]) < -0.05])
+        self.contact_foot_rad = np.radians(
+            np.where(self.step_down, g.step_down_foot_deg, g.heel_strike_foot_deg)
+        )
         self._prepare_swing()
 
     @staticmethod
@@ -220,23 +225,28 @@ class WalkKinematics:
         return best, best_step
 
     # -- stance -------------------------------------------------------------------------------
-    def _foot_pitch_and_pivot(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Sole angle beta (rad, toe up +) and the pivot in the foot-flat frame (x, z) at
-        stance phase u (0 = heel strike)."""
+    def _foot_pitch_and_pivot(
+        self, k_idx: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sole angle beta (rad, toe up +) and the pivot x along the sole at stance phase u
+        (0 = initial contact) of strides k_idx. Strides that step down land on the forefoot
+        and roll down onto the heel (pivot at the metatarsals)."""
         g = self.gait
-        b_hs, b_to = np.radians(g.heel_strike_foot_deg), np.radians(g.toe_off_foot_deg)
+        b_to = np.radians(g.toe_off_foot_deg)
+        b_hs = self.contact_foot_rad[k_idx]
         beta = np.zeros_like(u)
         heel = u < g.foot_flat_phase
         # Foot slap: rotating fast at contact (the ankle moves forward and down about the
         # heel), landing softly at foot flat: 1 - (1 - v)^3 has zero rate and curvature at v = 1.
         v_h = u[heel] / g.foot_flat_phase
-        beta[heel] = b_hs * (1.0 - v_h) ** 3
+        beta[heel] = b_hs[heel] * (1.0 - v_h) ** 3
         toe = u >= g.heel_off_phase
         v = np.clip((u[toe] - g.heel_off_phase) / (g.toe_off_phase - g.heel_off_phase), 0.0, None)
         # Ease-in from flat (C2 at heel off: no jump in acceleration) and still rolling at
         # toe-off (rate 2 b_to / duration).
         beta[toe] = b_to * (2.0 * v**3 - v**4)
-        pivot_x = np.where(toe, g.foot.toe_pivot_x_m, 0.0)
+        forefoot = heel & self.step_down[k_idx]
+        pivot_x = np.where(toe | forefoot, g.foot.toe_pivot_x_m, 0.0)
         return beta, pivot_x, toe
 
     def _stance_ankle(
@@ -244,7 +254,7 @@ class WalkKinematics:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ankle (N, 3), foot origin (N, 3) and sole angle (N,) in W during stance."""
         f = self.gait.foot
-        beta, px, _ = self._foot_pitch_and_pivot(u)
+        beta, px, _ = self._foot_pitch_and_pivot(k_idx, u)
         ax, az = _rot_xz(beta, f.ankle_x_m - px, f.ankle_z_m)
         ax = ax + px
         hx, hz = _rot_xz(beta, -px, 0.0)
@@ -314,10 +324,10 @@ class WalkKinematics:
         c5 = 6 * (P1 - P0) - 3 * V0 - 3 * V1 - 0.5 * A0 + 0.5 * A1
         self._swing_coef = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, 3)
         rise = np.abs(p1[:, 2] - p0[:, 2])
-        # On stairs lift the foot over the nosing of the step in between.
-        self._clearance = g.swing_clearance_m + (
-            0.6 * rise if self.terrain.tread_m > 0 else 0.0 * rise
-        )
+        self._clearance = np.full(n, g.swing_clearance_m)
+        # On stairs lift the foot early, clear of the riser and nosing of the step in between.
+        stairs = self.terrain.tread_m > 0
+        self._early_lift = np.where(stairs & (rise > 0.05), g.stair_lift_m + 0.5 * rise, 0.0)
 
     def _impact_shape(self, tau: np.ndarray) -> np.ndarray:
         """Displacement of the heel-strike transient per unit peak acceleration, metres:
@@ -392,13 +402,17 @@ class WalkKinematics:
             # Lift over the swing (toe clearance); 64 s^3 (1 - s)^3 keeps position, velocity
             # and acceleration at both ends.
             knee[:, 2] += self._clearance[ks] * 64.0 * s**3 * (1.0 - s) ** 3
+            # Early lift (stairs): s^3 (1 - s)^6 peaks at s = 1/3, C2 at both ends.
+            knee[:, 2] += (
+                self._early_lift[ks] * (s**3 * (1.0 - s) ** 6) / ((1 / 3) ** 3 * (2 / 3) ** 6)
+            )
             R_sw = self._compose(
                 yaw[swing], slope[swing], theta[swing], frontal[swing], axial[swing]
             )
             pos = knee - R_sw.apply([0.0, 0.0, g.shank_length_m])
             ankle[swing] = pos
             # Foot: ankle angle moves from its toe-off to its heel-strike value.
-            b_to, b_hs = np.radians(g.toe_off_foot_deg), np.radians(g.heel_strike_foot_deg)
+            b_to, b_hs = np.radians(g.toe_off_foot_deg), self.contact_foot_rad[ks + 1]
             jit_to = self._jitter(k_abs[swing] + g.toe_off_phase)
             th_to = (
                 np.radians(g.heel_strike_shank_deg)
