@@ -29,7 +29,7 @@ from pathlib import Path
 _CHILD = r"""
 import json, resource, sys, time
 from pathlib import Path
-mode, rec, mount, out, rrd = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5] == "1"
+mode, rec, mount, out, variant = sys.argv[1:6]
 res = {}
 t0 = time.perf_counter()
 if mode == "process":
@@ -37,7 +37,8 @@ if mode == "process":
     from vdga.config import VdgaConfig
     from vdga.pipeline import process_recording
     cfg = VdgaConfig()
-    cfg = cfg.replace(pipeline=dataclasses.replace(cfg.pipeline, rrd=rrd))
+    rrd, truth = "no_rrd" not in variant, "no_truth" not in variant
+    cfg = cfg.replace(pipeline=dataclasses.replace(cfg.pipeline, rrd=rrd, truth_metrics=truth))
     r = process_recording(rec, out, mount=mount, config=cfg)
     res["summary_timing"] = r.summary["timing"]
     res["frames"] = r.summary["counts"]["depth"]
@@ -148,12 +149,16 @@ def main() -> None:
     res["ground_only"] = child(
         cpu, "ground", str(short_rec), str(short_mount), str(args.ground_frames), "0"
     )
-    for name, rec, mount in (("long", long_rec, long_mount), ("short", short_rec, short_mount)):
-        for rrd in (True, False):
-            key = f"{name}_{'rrd' if rrd else 'no_rrd'}"
-            res[key] = child(
-                cpu, "process", str(rec), str(mount), str(out / key), "1" if rrd else "0"
-            )
+    runs = (
+        ("long", long_rec, long_mount, "default"),
+        ("long", long_rec, long_mount, "no_truth"),
+        ("long", long_rec, long_mount, "no_truth_no_rrd"),
+        ("short", short_rec, short_mount, "default"),
+    )
+    for name, rec, mount, variant in runs:
+        key = f"{name}_{variant}"
+        print(f"running {key} ...", flush=True)
+        res[key] = child(cpu, "process", str(rec), str(mount), str(out / key), variant)
 
     def fps(r):
         return r["frames"] / r["wall_s"]
@@ -167,7 +172,7 @@ def main() -> None:
     lines.append(
         f"baseline ground only         {fps(g):7.0f} frames/s  ({g['frames']} frames in memory)"
     )
-    for key in ("long_rrd", "long_no_rrd", "short_rrd", "short_no_rrd"):
+    for key in ("long_default", "long_no_truth", "long_no_truth_no_rrd", "short_default"):
         r = res[key]
         e2e = fps(r)
         dp = r["summary_timing"].get("frames_per_s") or float("nan")
@@ -176,17 +181,25 @@ def main() -> None:
             f"{e2e / 450.0:4.2f} of the 450 target); depth pass {dp:.0f} frames/s; "
             f"{r['wall_s']:.1f} s for {r['duration_s']:.0f} s; peak RSS {r['peak_rss_mb']:.0f} MB"
         )
-    lr, sr = res["long_rrd"], res["short_rrd"]
+    lr, sr = res["long_default"], res["short_default"]
     lines.append(
-        f"ratios: end to end / ground only = {fps(lr) / fps(g):.2f}; "
+        f"ratios: end to end (default) / ground only = {fps(lr) / fps(g):.2f}; "
         f"peak RSS {args.duration:g} s / {args.short:g} s = {lr['peak_rss_mb'] / sr['peak_rss_mb']:.2f} "
         f"(1.0 = memory independent of length)"
     )
-    per = lr["summary_timing"].get("ms_per_frame_by_stage", {})
-    lines.append(
-        "per-frame stages (long, with .rrd): "
-        + ", ".join(f"{k} {v:.3f} ms" for k, v in per.items())
-    )
+    for key in ("long_default", "long_no_truth_no_rrd"):
+        t = res[key]["summary_timing"]
+        per = t.get("ms_per_frame_by_stage", {})
+        fixed = {
+            k: t[k] for k in ("read_truth", "gait", "viz_series", "metrics", "figures") if k in t
+        }
+        lines.append(
+            f"{key}: per frame "
+            + ", ".join(f"{k} {v:.3f} ms" for k, v in per.items())
+            + "; once "
+            + ", ".join(f"{k} {v:.1f} s" for k, v in fixed.items())
+            + f"; total {t.get('total', float('nan')):.1f} s"
+        )
     if args.json:
         print(json.dumps(res, indent=2))
     print("\n".join(lines))

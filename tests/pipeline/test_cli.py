@@ -94,3 +94,16 @@ def test_bad_input_is_one_line_and_exit_1(rec, tmp_path, capsys, args, match):
     assert code == 1
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("vdga: error:") and match in lines[0], err
+
+
+def test_bench_times_every_stage_of_a_recording(rec, capsys):
+    bag, mount = rec
+    code, out, err = _run(capsys, "bench", "--recording", bag, "--mount", mount, "--json")
+    assert code in (0, None), err
+    res = json.loads(out)
+    stages = {r["stage"].split(" (")[0].split(",")[0]: r for r in res["stages"]}
+    for name in ("read+decode depth", "orientation", "ground", "end to end"):
+        assert stages[name]["frames_per_s"] > 0, name
+    assert stages["ground"]["frames"] == 60
+    assert res["real_time_fps"] == pytest.approx(15.0, rel=1e-3)
+    assert set(res["end_to_end"]) == {"with .rrd", "without .rrd"}

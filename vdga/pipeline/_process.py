@@ -82,19 +82,40 @@ ProgressFn = Callable[[int, int, float], None]
 """``progress(done_frames, total_frames, frames_per_s)``."""
 
 
+def _mount_digest(mount: MountCalibration | None) -> str | None:
+    """SHA-256 of a mount's content (the same whether it came from a file or from code)."""
+    if mount is None:
+        return None
+    import dataclasses
+    import hashlib
+    import json
+
+    cam = dataclasses.asdict(mount.camera) if mount.camera is not None else None
+    blob = json.dumps(
+        [np.asarray(mount.T_cam_imu).tolist(), float(mount.timeshift_cam_imu_s), cam],
+        sort_keys=True,
+        default=float,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
 def run_fingerprint(
     recording: Path,
     config: VdgaConfig,
-    mount_path: Path | None,
+    mount: MountCalibration | str | Path | None,
     gait_model: Path | None,
 ) -> dict[str, Any]:
     """What a recording's outputs are made from (the completion marker's content)."""
     from vdga import __version__
 
+    if mount is not None and not isinstance(mount, MountCalibration):
+        from vdga.io import read_mount
+
+        mount = read_mount(mount)
     return {
         "input": input_fingerprint(recording),
         "config_sha256": config_hash(config),
-        "mount_sha256": file_sha256(mount_path),
+        "mount_sha256": _mount_digest(mount),
         "gait_model_sha256": file_sha256(gait_model),
         "vdga_version": __version__,
     }
@@ -140,12 +161,10 @@ def process_recording(
     """
     recording = Path(recording)
     config = config or VdgaConfig()
-    mount_path = None
     if mount is not None and not isinstance(mount, MountCalibration):
         from vdga.io import read_mount
 
-        mount_path = Path(mount)
-        mount = read_mount(mount_path)
+        mount = read_mount(mount)
     model_path = Path(gait_model) if gait_model is not None else None
     if not recording.exists():
         raise RecordingError(recording, "no such file or folder")
@@ -153,7 +172,7 @@ def process_recording(
         from vdga.gait import load_model
 
         load_model(model_path)  # a bad model fails now, not after the depth pass
-    marker = run_fingerprint(recording, config, mount_path, model_path)
+    marker = run_fingerprint(recording, config, mount, model_path)
     folder = OutputFolder(out_dir)
     with folder as work:
         summary = _Run(recording, work, mount, config, model_path, progress).run()
