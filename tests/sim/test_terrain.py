@@ -78,3 +78,27 @@ def test_hallway_walls_in_view_sometimes():
     wall_frac = np.array(wall_frac)
     assert wall_frac.max() > 0.05  # walls appear (late swing, looking far)
     assert np.median(wall_frac) < 0.05  # but the floor dominates
+
+
+def test_stepping_down_lands_on_the_forefoot_and_the_fsr_sees_the_heel_later():
+    sim = WalkSimulator(WalkConfig(terrain="stairs", duration_s=20.0, seed=2))
+    kin = sim.kinematics
+    down = np.flatnonzero(kin.step_down)
+    down = down[(kin.t_hs[down] > 1.0) & (kin.t_hs[down] < 18.0)]
+    assert len(down) >= 2
+    g = kin.gait
+    for k in down:
+        k_abs = kin.k0 + k
+        t = kin._time_of_phase(np.linspace(k_abs, k_abs + g.foot_flat_phase, 12))
+        st = kin.state(t)
+        # The metatarsal pivot stays put while the heel comes down onto the tread.
+        pivot = st.p_w_foot + st.R_w_foot.apply([g.foot.toe_pivot_x_m, 0.0, 0.0])
+        assert np.ptp(pivot, axis=0).max() < 1e-9
+        assert st.p_w_foot[0, 2] > kin.heel_w[k, 2] + 0.03  # heel up at contact
+        # The heel FSR crosses 2.1 V at heel contact (foot flat), not at initial contact.
+        tt = kin.t_hs[k] + np.arange(0.0, 0.3, 1e-3)
+        v = sim.fsr_model.clean_voltage(
+            tt, kin.t_hs, kin.stride_index(tt), kin.heel_contact_delay_s
+        )
+        t_cross = tt[np.argmax(v > 2.1)]
+        assert t_cross - kin.t_hs[k] == pytest.approx(kin.heel_contact_delay_s[k], abs=0.006)

@@ -203,6 +203,9 @@ class WalkKinematics:
         self.contact_foot_rad = np.radians(
             np.where(self.step_down, g.step_down_foot_deg, g.heel_strike_foot_deg)
         )
+        # When the forefoot lands first the heel (and its FSR) touches down at foot flat.
+        period = np.diff(self.t_hs, append=self.t_hs[-1] + 1.0 / g.cadence_hz)
+        self.heel_contact_delay_s = np.where(self.step_down, g.foot_flat_phase * period, 0.0)
         self._prepare_swing()
 
     @staticmethod

@@ -157,9 +157,16 @@ class FsrModel:
         )
         self._rng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
 
-    def clean_voltage(self, t_s: np.ndarray, t_hs: np.ndarray, stride: np.ndarray) -> np.ndarray:
-        """Noise-free voltage (N,) at times t given heel strikes ``t_hs`` and each time's
-        stride index."""
+    def clean_voltage(
+        self,
+        t_s: np.ndarray,
+        t_hs: np.ndarray,
+        stride: np.ndarray,
+        heel_delay_s: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Noise-free voltage (N,) at times t given the initial contacts ``t_hs``, each
+        time's stride index and, per stride, the delay from initial contact to heel contact
+        (forefoot landings; None = heel first)."""
         c = self.config
         t = np.asarray(t_s, dtype=float)
         k = stride
@@ -167,7 +174,8 @@ class FsrModel:
         tau = t - t_hs[k]
         u = tau / period
         pre_prev = self.preload_v[np.maximum(k - 1, 0)]
-        rise = 1.0 - np.exp(-np.maximum(tau, 0.0) / c.rise_time_s)
+        delay = 0.0 if heel_delay_s is None else heel_delay_s[k]
+        rise = 1.0 - np.exp(-np.maximum(tau - delay, 0.0) / c.rise_time_s)
         loaded = pre_prev + (self.loaded_v[k] - pre_prev) * rise
         # Heel lift: smooth fall to zero over fall_time_s starting at the stride's lift phase.
         lift_t = self.lift_phase[k] * period
@@ -179,9 +187,16 @@ class FsrModel:
         v = v + self.preload_v[k] * contact * contact * (3 - 2 * contact)
         return v
 
-    def measure(self, t_s: np.ndarray, t_hs: np.ndarray, stride: np.ndarray) -> np.ndarray:
+    def measure(
+        self,
+        t_s: np.ndarray,
+        t_hs: np.ndarray,
+        stride: np.ndarray,
+        heel_delay_s: np.ndarray | None = None,
+    ) -> np.ndarray:
         """ADC voltage (N,): clean + noise, clipped to [0, vref], quantised to ``adc_bits``."""
         c = self.config
-        v = self.clean_voltage(t_s, t_hs, stride) + self._rng.normal(0.0, c.noise_sd_v, len(t_s))
+        v = self.clean_voltage(t_s, t_hs, stride, heel_delay_s)
+        v = v + self._rng.normal(0.0, c.noise_sd_v, len(t_s))
         levels = 2**c.adc_bits - 1
         return np.rint(np.clip(v, 0.0, c.vref_v) / c.vref_v * levels) * (c.vref_v / levels)

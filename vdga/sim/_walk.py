@@ -224,7 +224,9 @@ class WalkSimulator:
             t_imu = i / c.imu.rate_hz
             R, p, om, acc = self.imu_truth(t_imu)
             q, gyro, accel = self.imu_model.measure(t_imu, R, om, acc)
-            volts = self.fsr_model.measure(t_imu, kin.t_hs, kin.stride_index(t_imu))
+            volts = self.fsr_model.measure(
+                t_imu, kin.t_hs, kin.stride_index(t_imu), kin.heel_contact_delay_s
+            )
             j = np.arange(
                 int(np.ceil(a * c.depth.rate_hz - 1e-9)),
                 min(int(np.ceil(b * c.depth.rate_hz - 1e-9)), n_cam),
