@@ -53,6 +53,23 @@ TEST = [
     {"seed": 201, "cadence_hz": 1.10, "cadence_sd_hz": 0.14, "cadence_timescale_s": 6.0},
     {"seed": 202, "cadence_hz": 0.96, "cadence_sd_hz": 0.13, "cadence_timescale_s": 8.0},
 ]
+#: Walks on other terrain (trained on level ground only): where the ground features matter.
+TERRAIN = [
+    {
+        "seed": 301,
+        "terrain": "ramp:6",
+        "cadence_hz": 1.0,
+        "cadence_sd_hz": 0.1,
+        "cadence_timescale_s": 10.0,
+    },
+    {
+        "seed": 302,
+        "terrain": "stairs",
+        "cadence_hz": 0.9,
+        "cadence_sd_hz": 0.08,
+        "cadence_timescale_s": 10.0,
+    },
+]
 
 CONFIGS = {
     "thesis X_a (IMU)": ("imu", lambda: PhasorRegressor(), None),
@@ -70,12 +87,12 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def simulate(out: Path, duration_s: float) -> tuple[list[Path], list[Path]]:
+def simulate(out: Path, duration_s: float) -> dict[str, list[Path]]:
     from vdga.sim import GaitConfig as SimGait
     from vdga.sim import WalkConfig, simulate_walk
 
-    paths: dict[str, list[Path]] = {"train": [], "test": []}
-    for split, specs in (("train", TRAIN), ("test", TEST)):
+    paths: dict[str, list[Path]] = {"train": [], "test": [], "terrain": []}
+    for split, specs in (("train", TRAIN), ("test", TEST), ("terrain", TERRAIN)):
         for s in specs:
             p = out / "walks" / f"{split}_{s['seed']}.bag"
             paths[split].append(p)
@@ -87,11 +104,12 @@ def simulate(out: Path, duration_s: float) -> tuple[list[Path], list[Path]]:
                 cadence_sd_hz=s["cadence_sd_hz"],
                 cadence_timescale_s=s["cadence_timescale_s"],
             )
-            cfg = WalkConfig(terrain="level", duration_s=duration_s, seed=s["seed"], gait=gait)
+            terrain = s.get("terrain", "level")
+            cfg = WalkConfig(terrain=terrain, duration_s=duration_s, seed=s["seed"], gait=gait)
             t0 = time.perf_counter()
             simulate_walk(p, cfg)
             _log(f"simulated {p.name} ({duration_s:.0f} s) in {time.perf_counter() - t0:.0f} s")
-    return paths["train"], paths["test"]
+    return paths
 
 
 def load(path: Path):
@@ -173,15 +191,17 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per simulated walk")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     ap.add_argument("--no-real", action="store_true", help="skip the real-data (ipol_gait) section")
+    ap.add_argument("--no-terrain", action="store_true", help="skip the ramp/stairs walks")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    train_p, test_p = simulate(args.out, args.duration)
-    train = [load(p) for p in train_p]
-    test = [load(p) for p in test_p]
+    paths = simulate(args.out, args.duration)
+    train = [load(p) for p in paths["train"]]
+    test = [load(p) for p in paths["test"]]
+    other = [] if args.no_terrain else [load(p) for p in paths["terrain"]]
     cfg = GaitConfig()
     results: dict = {"walks": {"train": TRAIN, "test": TEST, "duration_s": args.duration}}
     timing = {}
-    for w in train + test:
+    for w in train + test + other:
         from vdga.gait import evaluate_strike_timing
 
         strikes, labels = label_walk(w, cfg)
@@ -190,7 +210,7 @@ def main() -> None:
             "strides_excluded": labels.n_excluded,
         }
     all_abs = []
-    for w in train + test:
+    for w in train + test + other:
         hs, _ = label_walk(w, cfg)
         tr = w.truth_heel_strike_ns
         j = np.clip(np.searchsorted(hs, tr), 1, hs.size - 1)
@@ -219,6 +239,9 @@ def main() -> None:
             "honest_walks": ho.as_dict(),
             "honest_blocks_one_walk": blk.as_dict(),
         }
+        if other:
+            ter = run_protocol(train, protocol="honest", fit=fit, config=cfg, test_walks=other)
+            results["models"][name]["honest_other_terrain"] = ter.as_dict()
         errs_for_fig["thesis"][name] = th.error
         errs_for_fig["honest"][name] = ho.error
         _log(f"{name}: {time.perf_counter() - t0:.0f} s")
@@ -287,6 +310,17 @@ def print_report(r: dict) -> None:
     print("\nhonest protocol within one test walk (5 contiguous blocks, 2 s gap):")
     for name, v in m.items():
         print(_row(name, v["honest_blocks_one_walk"]["errors_percent"]))
+    if any("honest_other_terrain" in v for v in m.values()):
+        print(
+            "\nhonest protocol on other terrain (ramp 6 deg, stairs; trained on level walks only):"
+        )
+        for name, v in m.items():
+            f = v["honest_other_terrain"]["folds"]
+            print(_row(name, v["honest_other_terrain"]["errors_percent"]))
+            print(
+                "      per walk: "
+                + ", ".join(f"{Path(x['test']).stem} RMSE {x['rmse']:.2f}%" for x in f)
+            )
     print("\nnext heel strike predicted from phase + cadence (honest, causal IMU + ground):")
     for h, v in m["causal IMU + ground"]["honest_walks"]["strike_prediction_ms"].items():
         print(

@@ -29,6 +29,7 @@ _TOKENS: dict[str, tuple[str, ...]] = {
     "quat": ("quat",),
     "ground": ("ground_normal", "ground_height"),
     "ground_w": ("ground_normal_w", "ground_height"),
+    "ground_n": ("ground_normal",),
 }
 #: Defaults of the "lags" token: lagged copies and causal low-passes of every base column.
 DEFAULT_LAGS_S = (0.04, 0.08, 0.16, 0.24, 0.32)
@@ -150,8 +151,9 @@ class FeatureSpec:
 
     @classmethod
     def parse(cls, features: str | FeatureSpec, *, rate_hz: float = 100.0) -> FeatureSpec:
-        """From a string of ``+``-joined tokens: ``imu`` (X_a), ``ground`` (X_b's additions),
-        ``ground_w``, ``orient``, ``quat``, ``lags`` (default lags and low-passes)."""
+        """From a string of ``+``-joined tokens: ``imu`` (X_a), ``ground`` (X_b's additions:
+        camera-frame normal and height), ``ground_n`` (the normal only), ``ground_w`` (world
+        normal and height), ``orient``, ``quat``, ``lags`` (default lags and low-passes)."""
         if isinstance(features, FeatureSpec):
             return features
         if not isinstance(features, str) or not features.strip():
@@ -314,7 +316,8 @@ def build_features(
     ``"imu"`` is the dissertation's X_a (eq. 7.5: angular velocity and specific force in S),
     ``"imu+ground"`` its X_b (eq. 7.6: X_a + the ground normal in the camera frame + the
     camera height, brought to IMU time). Further tokens: ``orient`` (world up in S),
-    ``quat``, ``ground_w`` (world normal), ``lags`` (causal lagged copies and low-passes).
+    ``quat``, ``ground_n`` (camera-frame normal without the height), ``ground_w`` (world
+    normal and height), ``lags`` (causal lagged copies and low-passes).
 
     Parameters
     ----------
