@@ -288,3 +288,40 @@ def test_cli_writes_a_recording(tmp_path):
     cfg = WalkConfig.from_yaml(tmp_path / "sim.yaml")
     assert cfg.terrain == "ramp:3" and cfg.gait.cadence_sd_hz == 0.05
     assert not (tmp_path / "x.bag").exists()
+
+
+def test_recorded_clocks_follow_kalibrs_timeshift(sim_walk_level):
+    """Camera pose at t_cam equals the IMU pose at t_cam + timeshift composed with the mount."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from vdga.io import open_recording
+
+    path, res = sim_walk_level
+    with open_recording(path) as rec:
+        truth = rec.read_truth()
+    t_imu, T_wi = truth.imu_pose
+    t_cam, T_wc = truth.camera_pose
+    T_ic = res.mount.T_imu_cam
+
+    def err(shift_s):
+        ti = (t_imu - t_imu[0]) / 1e9
+        q = (t_cam - t_imu[0]) / 1e9 + shift_s
+        ok = (q > ti[0]) & (q < ti[-1])
+        slerp = Slerp(ti, Rotation.from_matrix(T_wi[:, :3, :3]))
+        R = slerp(q[ok])
+        p = np.stack([np.interp(q[ok], ti, T_wi[:, i, 3]) for i in range(3)], axis=1)
+        T = np.tile(np.eye(4), (ok.sum(), 1, 1))
+        T[:, :3, :3], T[:, :3, 3] = R.as_matrix(), p
+        pred = T @ T_ic
+        dp = np.linalg.norm(pred[:, :3, 3] - T_wc[ok][:, :3, 3], axis=1)
+        dr = np.degrees(
+            Rotation.from_matrix(
+                np.einsum("nji,njk->nik", pred[:, :3, :3], T_wc[ok][:, :3, :3])
+            ).magnitude()
+        )
+        return np.percentile(dp, 99), np.percentile(dr, 99)
+
+    dp, dr = err(res.mount.timeshift_cam_imu_s)
+    assert dp < 0.003 and dr < 0.3  # only the 100 Hz interpolation error
+    dp0, dr0 = err(0.0)
+    assert dp0 > 10 * dp and dr0 > 10 * dr  # ignoring the 34.9 ms offset is clearly wrong
