@@ -4,9 +4,11 @@
 device's format (DESIGN.md) with the truth on ``/truth/...`` topics and the true mount as
 ``<stem>.mount.yaml``. The pieces are reusable: :class:`WalkSimulator` yields the same data
 window by window in memory, :func:`render_depth` / :class:`DepthRenderer` ray-cast ToF depth
-of any mesh.
+of any mesh. ``simulate_calibration`` (the calibration area's module) simulates a hand-held
+checkerboard sequence.
 """
 
+from vdga.sim._calibration import CalibrationSimConfig, CalibrationSimResult, simulate_calibration
 from vdga.sim._config import (
     DepthSimConfig,
     FootConfig,
@@ -36,6 +38,8 @@ __all__ = [
     "REAL_GYRO_PROFILE_RAD_S",
     "REAL_GYRO_STATS",
     "REAL_PROFILE_CADENCE_HZ",
+    "CalibrationSimConfig",
+    "CalibrationSimResult",
     "DepthRenderer",
     "DepthSimConfig",
     "FootConfig",
@@ -62,18 +66,7 @@ __all__ = [
     "parse_terrain",
     "render_depth",
     "shank_template",
+    "simulate_calibration",
     "simulate_walk",
     "specific_force",
 ]
-
-# The calibration simulator is the calib area's module in this package.
-try:
-    from vdga.sim._calibration import (
-        CalibrationSimConfig,
-        CalibrationSimResult,
-        simulate_calibration,
-    )
-except ImportError:  # pragma: no cover - only while that module is being written
-    pass
-else:
-    __all__ += ["CalibrationSimConfig", "CalibrationSimResult", "simulate_calibration"]
