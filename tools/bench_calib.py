@@ -5,9 +5,10 @@ For each scenario, simulates a calibration recording with a known mount (``vdga.
 ``vdga calibrate`` does (read the bag, detect the board in every frame, poses, trajectory,
 closed-form start, joint refinement) and prints:
 
-- runtime per stage and in total, and the ratio to the recording's length (target: a 60 s
-  recording in under 60 s), against the baseline of only decoding the intensity frames of the
-  same bag in the same run;
+- runtime per stage and in total (wall clock, and CPU time of the process: the machine is
+  shared, so the CPU time is the steadier number), and the ratio to the recording's length
+  (target: a 60 s recording in under 60 s), against the baseline of only decoding the
+  intensity frames of the same bag in the same run;
 - errors against the true mount: rotation (deg; target < 0.1), time offset (ms; target < 1),
   lever arm per axis (mm; target < 5 when identified, "unidentified" when not excited),
   with the reported 1-sigma, and the warnings;
@@ -81,6 +82,7 @@ def run(scenario: str, seed: int, duration: float, workdir: Path) -> dict:
     t_decode = time.perf_counter() - t
 
     t0 = time.perf_counter()
+    c0 = time.process_time()
     with open_recording(bag) as rec:
         camera = rec.camera
         frames = ((f.stamp_ns, f.intensity) for f in rec.stream({StreamKind.INTENSITY}))
@@ -90,6 +92,7 @@ def run(scenario: str, seed: int, duration: float, workdir: Path) -> dict:
     res = calibrate_mount(det, imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, imu.quat_xyzw,
                           target, camera=camera)  # fmt: skip
     total = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     c = res.calibrator
 
     out = {
@@ -100,6 +103,7 @@ def run(scenario: str, seed: int, duration: float, workdir: Path) -> dict:
         "detected": len(det.corners_px),
         "runtime_s": {
             "total": total,
+            "total_cpu": cpu,
             "read+detect": t_detect,
             **res.timings_s,
             "baseline_decode_only": t_decode,
@@ -158,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
                 if not args.json:
                     e, s = r["result"], r["std"]
                     print(
-                        f"{sc:7s} seed {seed}: total {r['runtime_s']['total']:.1f} s for a "
+                        f"{sc:7s} seed {seed}: total {r['runtime_s']['total']:.1f} s "
+                        f"(CPU {r['runtime_s']['total_cpu']:.1f} s) for a "
                         f"{args.duration:.0f} s recording ({r['runtime_per_recording_s']:.2f} s/s, "
                         f"{r['ratio_to_decode_only']:.1f}x decode-only) | "
                         f"rot {e['rotation_deg']:.3f} deg (1-sigma max {max(s['rotation_deg']):.3f}) | "

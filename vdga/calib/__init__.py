@@ -6,7 +6,13 @@ mount solver (:class:`CameraImuCalibrator`: closed-form start + robust joint ref
 eqs. 7.3-7.5, uncertainties, identifiability) and the report (:func:`write_report`).
 """
 
-from vdga.calib._calibrator import CalibrationPrediction, CameraImuCalibrator, MountCalibrator
+from vdga.calib._calibrator import (
+    CalibrationPrediction,
+    CameraImuCalibrator,
+    MountCalibrator,
+    align_rates,
+    estimate_time_offset,
+)
 from vdga.calib._config import CalibrationConfig
 from vdga.calib._detect import (
     BoardPoses,
@@ -33,11 +39,13 @@ __all__ = [
     "CameraTrajectory",
     "MountCalibrationResult",
     "MountCalibrator",
+    "align_rates",
     "calibrate_intrinsics",
     "calibrate_mount",
     "detect_checkerboard",
     "detect_sequence",
     "estimate_board_poses",
+    "estimate_time_offset",
     "plot_prediction",
     "write_report",
 ]

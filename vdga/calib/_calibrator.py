@@ -20,7 +20,13 @@ from vdga.calib._trajectory import CameraTrajectory
 from vdga.conventions import GRAVITY_M_S2, ns_to_s
 from vdga.geometry import MountCalibration, PinholeCamera
 
-__all__ = ["CalibrationPrediction", "CameraImuCalibrator", "MountCalibrator"]
+__all__ = [
+    "CalibrationPrediction",
+    "CameraImuCalibrator",
+    "MountCalibrator",
+    "align_rates",
+    "estimate_time_offset",
+]
 
 _AXES = ("x", "y", "z")
 # Parameter layout of the joint problem.
@@ -135,6 +141,9 @@ class CameraImuCalibrator(MountCalibrator):
         Measured and predicted signals (Figure 22).
     excitation_ : dict
         RMS angular rate (rad/s) and angular acceleration (rad/s^2) per camera axis.
+    closed_form_gap_deg_ : float
+        Angle between the joint rotation and the gyro-only closed form (a warning when it
+        exceeds three times the rotation's 1-sigma).
     n_imu_used_ : int
         IMU samples inside the tracked segments.
     runtime_s_ : float
@@ -227,7 +236,7 @@ class CameraImuCalibrator(MountCalibrator):
         warnings: list[str] = []
 
         # ---- closed-form start: time offset from rate magnitudes
-        td0, corr = self._rate_correlation(traj, t_imu, gyro, cfg.max_timeshift_s)
+        td0, corr = estimate_time_offset(traj, t_imu, gyro, cfg.max_timeshift_s)
         if corr < 0.5:
             warnings.append(
                 f"camera and gyro angular rates correlate poorly (r = {corr:.2f}); "
@@ -259,12 +268,7 @@ class CameraImuCalibrator(MountCalibrator):
                 )
 
         # ---- rotation and gyro bias by aligning rates (Kabsch), bias by alternation
-        bias = np.zeros(3)
-        R_cs = Rotation.identity()
-        for _ in range(4 if cfg.estimate_gyro_bias else 1):
-            R_cs, _ = Rotation.align_vectors(m0.omega_c_rad_s, gyro - bias)
-            if cfg.estimate_gyro_bias:
-                bias = np.mean(gyro - R_cs.inv().apply(m0.omega_c_rad_s), axis=0)
+        R_cs, bias = align_rates(m0.omega_c_rad_s, gyro, estimate_bias=cfg.estimate_gyro_bias)
 
         # ---- board in the world: from the fused orientation, else from gravity
         if R_ws_meas is not None:
@@ -329,6 +333,16 @@ class CameraImuCalibrator(MountCalibrator):
                     f"rotation about camera {_AXES[k]} axis poorly determined (1-sigma "
                     f"{rot_std_deg[k]:.3f} deg > {cfg.max_rotation_std_deg} deg)"
                 )
+        # Consistency of the joint rotation with the gyro-only closed form: they differ when
+        # the gravity direction (through slowly varying camera-pose errors) and the rates
+        # disagree, which the covariance alone does not show.
+        gap = float(np.degrees((R_cs_hat.inv() * R_cs).magnitude()))
+        self.closed_form_gap_deg_ = gap
+        if gap > max(3.0 * float(np.linalg.norm(rot_std_deg)), 0.1):
+            warnings.append(
+                f"the joint rotation differs from the gyro-only start by {gap:.2f} deg "
+                f"(more than 3 sigma): the result is not trustworthy; record faster motion"
+            )
         if std[_TD] > cfg.max_timeshift_std_s:
             warnings.append(
                 f"time offset poorly determined (1-sigma {std[_TD] * 1e3:.2f} ms > "
@@ -362,59 +376,113 @@ class CameraImuCalibrator(MountCalibrator):
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
-    def _rate_correlation(
-        traj: CameraTrajectory, t_imu: np.ndarray, gyro: np.ndarray, max_shift: float
-    ) -> tuple[float, float]:
-        """Time offset maximising the correlation of |omega_cam|(t) and |gyro|(t + offset)."""
-        h = 0.005
-        grids = [np.arange(a, b, h) for a, b in traj.span_s]
-        g = np.concatenate(grids)
-        seg = np.concatenate([np.full(gr.size, k) for k, gr in enumerate(grids)])
-        mag_c = np.linalg.norm(traj.motion(g, seg).omega_c_rad_s, axis=1)
-        mag_s = np.linalg.norm(gyro, axis=1)
-
-        def corr_at(lags: np.ndarray) -> np.ndarray:
-            out = np.full(lags.size, -np.inf)
-            for i, lag in enumerate(lags):
-                q = g + lag
-                m = (q >= t_imu[0]) & (q <= t_imu[-1])
-                if m.sum() < 100:
-                    continue
-                a = mag_c[m]
-                b = np.interp(q[m], t_imu, mag_s)
-                a = a - a.mean()
-                b = b - b.mean()
-                den = np.sqrt((a @ a) * (b @ b))
-                out[i] = (a @ b) / den if den > 0 else -np.inf
-            return out
-
-        coarse = np.arange(-max_shift, max_shift + 1e-12, 0.01)
-        c = corr_at(coarse)
-        if not np.isfinite(c).any():
-            raise CalibrationError(
-                "the IMU and camera time ranges do not overlap within "
-                f"+/-{max_shift:g} s; is the IMU from the same recording?"
-            )
-        best = coarse[int(np.argmax(c))]
-        fine = best + np.arange(-0.012, 0.012 + 1e-12, 0.001)
-        cf = corr_at(fine)
-        k = int(np.argmax(cf))
-        lag = fine[k]
-        if 0 < k < fine.size - 1 and np.isfinite(cf[k - 1 : k + 2]).all():
-            # Parabolic interpolation of the peak between the millisecond samples.
-            y0, y1, y2 = cf[k - 1 : k + 2]
-            den = y0 - 2 * y1 + y2
-            if den < 0:
-                lag += 0.001 * 0.5 * (y0 - y2) / den
-        return float(lag), float(cf[k])
-
-    @staticmethod
     def _lever_arm_lsq(m, R_cs: Rotation, R_wl: Rotation, accel: np.ndarray) -> np.ndarray:
         g_l = R_wl.inv().apply([0.0, 0.0, GRAVITY_M_S2])
         lhs = R_cs.apply(accel) - m.R_board_cam.inv().apply(m.a_board_m_s2 + g_l)
         A = _skew(m.alpha_c_rad_s2) + _skew(m.omega_c_rad_s) @ _skew(m.omega_c_rad_s)
         sol, *_ = np.linalg.lstsq(A.reshape(-1, 3), lhs.reshape(-1), rcond=None)
         return sol
+
+
+def estimate_time_offset(
+    trajectory: CameraTrajectory,
+    imu_t_s: np.ndarray,
+    gyro_rad_s: np.ndarray,
+    max_shift_s: float = 1.0,
+) -> tuple[float, float]:
+    """Time offset maximising the correlation of ``|omega_cam|(t)`` and ``|gyro|(t + offset)``.
+
+    Rate magnitudes do not depend on the unknown rotation, so this needs nothing else. The
+    raw gyro is used, never the fused orientation (which lags). Coarse search every 10 ms
+    over +/- ``max_shift_s``, then every 1 ms around the peak, then a parabola through it.
+
+    Parameters
+    ----------
+    trajectory : CameraTrajectory
+        Camera motion on the camera clock (seconds).
+    imu_t_s : ndarray, shape (M,)
+        IMU stamps in seconds on the same origin, increasing.
+    gyro_rad_s : ndarray, shape (M, 3)
+    max_shift_s : float
+
+    Returns
+    -------
+    offset_s : float
+        Kalibr's ``timeshift_cam_imu`` (IMU stamp = camera stamp + offset).
+    correlation : float
+        Pearson correlation at the peak.
+    """
+    traj, t_imu, gyro, max_shift = trajectory, imu_t_s, gyro_rad_s, max_shift_s
+    h = 0.005
+    grids = [np.arange(a, b, h) for a, b in traj.span_s]
+    g = np.concatenate(grids)
+    seg = np.concatenate([np.full(gr.size, k) for k, gr in enumerate(grids)])
+    mag_c = np.linalg.norm(traj.motion(g, seg).omega_c_rad_s, axis=1)
+    mag_s = np.linalg.norm(gyro, axis=1)
+
+    def corr_at(lags: np.ndarray) -> np.ndarray:
+        out = np.full(lags.size, -np.inf)
+        for i, lag in enumerate(lags):
+            q = g + lag
+            m = (q >= t_imu[0]) & (q <= t_imu[-1])
+            if m.sum() < 100:
+                continue
+            a = mag_c[m]
+            b = np.interp(q[m], t_imu, mag_s)
+            a = a - a.mean()
+            b = b - b.mean()
+            den = np.sqrt((a @ a) * (b @ b))
+            out[i] = (a @ b) / den if den > 0 else -np.inf
+        return out
+
+    coarse = np.arange(-max_shift, max_shift + 1e-12, 0.01)
+    c = corr_at(coarse)
+    if not np.isfinite(c).any():
+        raise CalibrationError(
+            "the IMU and camera time ranges do not overlap within "
+            f"+/-{max_shift:g} s; is the IMU from the same recording?"
+        )
+    best = coarse[int(np.argmax(c))]
+    fine = best + np.arange(-0.012, 0.012 + 1e-12, 0.001)
+    cf = corr_at(fine)
+    k = int(np.argmax(cf))
+    lag = fine[k]
+    if 0 < k < fine.size - 1 and np.isfinite(cf[k - 1 : k + 2]).all():
+        # Parabolic interpolation of the peak between the millisecond samples.
+        y0, y1, y2 = cf[k - 1 : k + 2]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            lag += 0.001 * 0.5 * (y0 - y2) / den
+    return float(lag), float(cf[k])
+
+
+def align_rates(
+    omega_c_rad_s: np.ndarray, gyro_rad_s: np.ndarray, *, estimate_bias: bool = True
+) -> tuple[Rotation, np.ndarray]:
+    """Rotation R_cam_imu and gyro bias from time-aligned rates: ``omega_C = R (gyro - b)``.
+
+    Kabsch (``Rotation.align_vectors``) alternated with the bias as the mean residual.
+
+    Parameters
+    ----------
+    omega_c_rad_s : ndarray, shape (N, 3)
+        Camera angular velocity in frame C.
+    gyro_rad_s : ndarray, shape (N, 3)
+        Gyro at the same instants, frame S.
+    estimate_bias : bool
+
+    Returns
+    -------
+    R_cam_imu : Rotation
+    bias_rad_s : ndarray, shape (3,)
+    """
+    bias = np.zeros(3)
+    R_cs = Rotation.identity()
+    for _ in range(4 if estimate_bias else 1):
+        R_cs, _ = Rotation.align_vectors(omega_c_rad_s, gyro_rad_s - bias)
+        if estimate_bias:
+            bias = np.mean(gyro_rad_s - R_cs.inv().apply(omega_c_rad_s), axis=0)
+    return R_cs, bias
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -551,7 +619,9 @@ class _Problem:
         scores = np.einsum("ikn,ik->in", J.reshape(m, self.n_terms, n), r.reshape(m, self.n_terms))
         H = J.T @ J
         S = scores.T @ scores
-        lags = int(self.cfg.hac_window_s * self.rate_hz)
+        lags = max(int(self.cfg.hac_window_s * self.rate_hz), self._correlation_lags(r, m))
+        lags = min(lags, m // 4)
+        self.hac_lags = lags
         for lag in range(1, lags + 1):
             c = scores[:-lag].T @ scores[lag:]
             S += (1 - lag / (lags + 1)) * (c + c.T)
@@ -560,6 +630,20 @@ class _Problem:
         except np.linalg.LinAlgError:
             Hi = np.linalg.pinv(H)
         return Hi @ S @ Hi
+
+    def _correlation_lags(self, r: np.ndarray, m: int) -> int:
+        # Slow motion makes the camera-pose errors (which vary with the pose) correlated over
+        # seconds: widen the window to twice the lag at which the residuals' autocorrelation
+        # (gyro and accel channels, FFT) first falls below 0.1.
+        e = r.reshape(m, self.n_terms)[:, :6]
+        e = e - e.mean(axis=0)
+        nfft = 1 << int(np.ceil(np.log2(2 * m)))
+        f = np.fft.rfft(e, nfft, axis=0)
+        ac = np.fft.irfft(f * np.conj(f), nfft, axis=0)[:m]
+        ac = ac / np.maximum(ac[0], 1e-30)
+        below = ac < 0.1
+        first = np.where(below.any(axis=0), below.argmax(axis=0), m)
+        return int(2 * np.max(first))
 
     def prediction(self, x: np.ndarray) -> CalibrationPrediction:
         R_ws, gyro, accel = self.predict(x)

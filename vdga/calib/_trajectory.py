@@ -47,6 +47,7 @@ class _Segment:
     rot: RotationSpline
     pos: BSpline
     acc: BSpline
+    knots: np.ndarray
 
 
 class CameraTrajectory:
@@ -113,7 +114,7 @@ class CameraTrajectory:
         pos_bs = make_lsq_spline(t, p, knots, k=_ORDER)
         grid = np.linspace(t[0], t[-1], max(int(np.ceil((t[-1] - t[0]) * 200.0)) + 1, 4))
         rot = RotationSpline(grid, ref * Rotation.from_rotvec(rot_bs(grid)))
-        return _Segment(float(t[0]), float(t[-1]), rot, pos_bs, pos_bs.derivative(2))
+        return _Segment(float(t[0]), float(t[-1]), rot, pos_bs, pos_bs.derivative(2), knots)
 
     @property
     def span_s(self) -> list[tuple[float, float]]:
