@@ -20,7 +20,7 @@ def test_ramp_truth_plane_and_foot_on_slope(deg):
     np.testing.assert_allclose(kin.slope, slope, atol=1e-12)
     t = np.linspace(0.5, 11.5, 200)
     T_wc, _ = sim.camera_and_foot_pose(t)
-    planes, _ = sim._ground_truth(T_wc)
+    planes, _ = sim.ground_truth(T_wc)
     tilt = np.degrees(np.arccos(planes[:, 2]))
     assert np.any(np.abs(tilt - abs(deg)) < 1e-6) and np.any(tilt < 1e-6)
     # The plane passes through the ground under the camera: a x + b y + c z + d = 0.

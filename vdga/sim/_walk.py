@@ -235,14 +235,15 @@ class WalkSimulator:
             T_wc, T_wf = (
                 self.camera_and_foot_pose(t_cam + tau) if len(j) else (np.zeros((0, 4, 4)),) * 2
             )
-            planes, visible = self._ground_truth(T_wc)
+            planes, plane_id = self.ground_truth(T_wc)
+            visible = np.zeros(len(j), dtype=bool)
             if render and len(j):
                 depth = np.empty((len(j), H, W), np.float32)
                 inten = np.empty((len(j), H, W), np.uint16)
                 for f in range(len(j)):
                     fr = self.renderer.render(T_wc[f], T_wf[f], self._rng_depth)
                     depth[f], inten[f] = fr.depth_m, fr.intensity
-                    visible[f] = self._visible(fr, planes[f])
+                    visible[f] = self._visible(fr, plane_id[f])
             else:
                 depth = np.empty((0, H, W), np.float32)
                 inten = np.empty((0, H, W), np.uint16)
@@ -264,19 +265,18 @@ class WalkSimulator:
                 heel_strike_ns=t0_ns + s_to_ns(hs),
             )
 
-    def _ground_truth(self, T_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ground piece under each camera (vertical projection): planes (F, 4), and a
-        geometric visibility guess (F,) refined from the rendered frame when rendering."""
+    def ground_truth(self, T_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ground piece vertically under each camera pose (F, 4, 4): planes [a, b, c, d]
+        (F, 4) in W with the up normal, and their index into ``terrain.planes`` (F,)."""
         if len(T_wc) == 0:
-            return np.zeros((0, 4)), np.zeros(0, dtype=bool)
+            return np.zeros((0, 4)), np.zeros(0, dtype=int)
         _, pid, _ = self.terrain.support(T_wc[:, :2, 3])
-        return self.terrain.planes[pid].copy(), np.zeros(len(T_wc), dtype=bool)
+        return self.terrain.planes[pid].copy(), pid
 
-    def _visible(self, frame, plane: np.ndarray) -> bool:
+    def _visible(self, frame, plane_id: int) -> bool:
         """At least ``visible_min_fraction`` of the pixels see the true ground within crop."""
         d = self.config.depth
-        target = int(np.flatnonzero(np.all(np.isclose(self.terrain.planes, plane), axis=1))[0])
-        ok = (frame.plane_id == target) & np.isfinite(frame.depth_m) & (frame.depth_m <= d.crop_m)
+        ok = (frame.plane_id == plane_id) & np.isfinite(frame.depth_m) & (frame.depth_m <= d.crop_m)
         return bool(ok.mean() >= d.visible_min_fraction)
 
 
