@@ -170,7 +170,7 @@ class WalkKinematics:
                 s_list[i] = s_list[i - 1] + L / (1.0 + g.turn_stride_reduction * abs(h[1] - h[0]))
             else:
                 s_list[i], prev_step = self._snap(
-                    intervals, s_list[i - 1], lengths[i - 1], prev_step
+                    intervals, s_list[i - 1], lengths[i - 1], prev_step, tr.tread_m
                 )
         if duration_s is None:
             if tr.course_length_m is None:
@@ -210,14 +210,15 @@ class WalkKinematics:
 
     @staticmethod
     def _snap(
-        intervals: np.ndarray, s_prev: float, length: float, prev_step: bool
+        intervals: np.ndarray, s_prev: float, length: float, prev_step: bool, tread_m: float
     ) -> tuple[float, bool]:
         """Next heel position: closest to ``s_prev + length`` with the sole on one piece; on
         stairs at most two treads per stride."""
         target = s_prev + length
         best, best_cost, best_step = target, np.inf, False
         for a, b, is_step in intervals:
-            hi = s_prev + (0.65 if (is_step or prev_step) else 1.25 * length)
+            on_stairs = is_step or prev_step
+            hi = s_prev + (2.0 * tread_m + 0.05 if on_stairs else 1.25 * length)
             lo_, hi_ = max(a, s_prev + 0.3), min(b, hi)
             if lo_ > hi_:
                 continue
