@@ -3,7 +3,9 @@
 The sagittal shank angle over a gait cycle is a Fourier series whose derivative, at 0.77
 cycles/s, reproduces a real shank gyro profile averaged in ten 10 % bins from heel strike
 (issue 3, from a real shank-IMU walking dataset). Bin averages of the angular rate fix the
-angle at the bin edges; the fit is the smoothest series (least curvature) through them.
+angle at the bin edges; the fit is the smoothest 8-harmonic series (least curvature) through
+them and through a swing peak of 5.5 rad/s (so that the magnitude's p95 and peak match the
+data's too).
 """
 
 from __future__ import annotations
@@ -33,8 +35,12 @@ REAL_GYRO_STATS = {"mean": 2.4, "p95": 5.5, "peak": 6.2}
 #: Specific-force magnitude statistics, m/s^2.
 REAL_ACCEL_STATS = {"mean": 11.2, "p95": 17.6}
 
-_HARMONICS = 6
-_SMOOTHING = 3e-9
+_HARMONICS = 8
+_SMOOTHING = 1e-7
+#: Peak of the mean swing rate at 0.77 cycles/s and its phase (between the two swing bins):
+#: the real data's 6.2 rad/s peak and 5.5 p95 include stride-to-stride variation.
+_SWING_PEAK_RAD_S = 5.5
+_SWING_PEAK_PHASE = 0.785
 
 
 def _basis(phase: np.ndarray, order: int) -> np.ndarray:
@@ -80,6 +86,9 @@ def shank_template() -> ShankTemplate:
     width = 0.1
     # Mean rate over a bin = cadence * (angle(end) - angle(start)) / bin width.
     A = REAL_PROFILE_CADENCE_HZ * (_basis(edges[1:], 0) - _basis(edges[:-1], 0)) / width
+    # One more row: the rate at the swing peak.
+    A = np.vstack([A, REAL_PROFILE_CADENCE_HZ * _basis(np.array([_SWING_PEAK_PHASE]), 1)])
+    g = np.concatenate([g, [_SWING_PEAK_RAD_S]])
     k = np.arange(1, _HARMONICS + 1)
     curvature = np.concatenate([(2 * np.pi * k) ** 4] * 2)
     coef = np.linalg.solve(A.T @ A + _SMOOTHING * np.diag(curvature), A.T @ g)
