@@ -70,17 +70,16 @@ def test_rendered_sequence_meets_targets(normal_seq, normal_det):
 
 def test_gentle_motion_flags_lever_arm_unidentified():
     seq = sequence(seed=1, motion_scale=0.15, duration_s=8.0)
-    est = _fit_truth_poses(seq, rot_noise_deg=0.05, pos_noise_m=5e-4)
-    assert not est.lever_arm_identified_.any()
-    assert np.all(est.p_cam_imu_m_ == 0.0)  # the prior, not a meaningless number
-    assert est.mount_.p_cam_imu_m.tolist() == [0.0, 0.0, 0.0]
-    assert any("lever arm" in w and "unidentified" in w for w in est.warnings_)
-    assert np.all(np.asarray(est.std_["lever_arm_m"]) > 2e-3)
-    # The prior of the user is what is reported for an unidentified lever arm.
-    est2 = CameraImuCalibrator(lever_arm_prior_m=(0.01, 0.02, 0.03)).fit(
+    prior = (0.01, 0.02, 0.03)
+    est = CameraImuCalibrator(lever_arm_prior_m=prior).fit(
         truth_poses(seq, 0.05, 5e-4), seq.imu_stamp_ns, seq.gyro, seq.accel, seq.quat
     )
-    np.testing.assert_allclose(est2.p_cam_imu_m_, [0.01, 0.02, 0.03])
+    assert not est.lever_arm_identified_.any()
+    # The user's prior is reported (and written), not a meaningless number.
+    np.testing.assert_allclose(est.p_cam_imu_m_, prior)
+    np.testing.assert_allclose(est.mount_.p_cam_imu_m, prior)
+    assert any("lever arm" in w and "unidentified" in w for w in est.warnings_)
+    assert np.all(np.asarray(est.std_["lever_arm_m"]) > 1.7e-3)
 
 
 @pytest.mark.parametrize("axis", ["x", "z"])

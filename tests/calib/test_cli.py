@@ -124,3 +124,16 @@ def test_help_has_examples(capsys):
     for cmd in (["calibrate", "--help"], ["simulate", "calibration", "--help"]):
         code, out, _ = _run(cmd, capsys)
         assert code == 0 and "Example: vdga" in out
+
+
+def test_bench_tool_runs_on_a_short_recording(capsys):
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "tools" / "bench_calib.py"
+    spec = importlib.util.spec_from_file_location("bench_calib", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--duration", "6", "--seeds", "4", "--scenarios", "normal", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows[0]["result"]["rotation_deg"] < 0.5
+    assert rows[0]["runtime_s"]["total"] > 0 and rows[0]["frames"] == 181

@@ -155,9 +155,16 @@ def calibrate_intrinsics(
     obj = target.corners_m().astype(np.float32)
     objpoints = [obj] * len(idx)
     imgpoints = [np.asarray(corners_px[i], np.float32).reshape(-1, 1, 2) for i in idx]
-    rms, K, dist, _, _ = cv2.calibrateCamera(
-        objpoints, imgpoints, (int(width), int(height)), None, None, flags=cv2.CALIB_FIX_K3
-    )
+    try:
+        rms, K, dist, _, _ = cv2.calibrateCamera(
+            objpoints, imgpoints, (int(width), int(height)), None, None, flags=cv2.CALIB_FIX_K3
+        )
+    except cv2.error as exc:
+        raise CalibrationError(
+            f"cv2.calibrateCamera failed on {len(idx)} views: {exc.msg}"
+        ) from None
+    if not np.all(np.isfinite(K)) or K[0, 0] <= 0:
+        raise CalibrationError("cv2.calibrateCamera returned no usable intrinsics")
     d = (*tuple(float(x) for x in dist.ravel()[:4]), 0.0)
     return PinholeCamera.from_K(width, height, K, d), float(rms)
 
@@ -253,10 +260,13 @@ def estimate_board_poses(
     rms = np.full(n_det, np.inf)
     for i, c in enumerate(corners_px):
         img = np.asarray(c, np.float64).reshape(-1, 1, 2)
-        ok, rv, tv = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            continue
-        rv, tv = cv2.solvePnPRefineLM(obj, img, K, dist, rv, tv)
+        try:
+            ok, rv, tv = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_IPPE)
+            if not ok:
+                continue
+            rv, tv = cv2.solvePnPRefineLM(obj, img, K, dist, rv, tv)
+        except cv2.error:
+            continue  # degenerate corners (e.g. collinear): not a usable view
         proj, _ = cv2.projectPoints(obj, rv, tv, K, dist)
         rms[i] = float(np.sqrt(np.mean(np.sum((proj - img) ** 2, axis=2))))
         rvecs[i], tvecs[i] = rv.ravel(), tv.ravel()

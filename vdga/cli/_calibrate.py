@@ -72,6 +72,9 @@ def register(app: typer.Typer) -> None:
             "--sb",
             help="Also try OpenCV's findChessboardCornersSB (blurred images; slower).",
         ),
+        max_timeshift: float = typer.Option(
+            1.0, "--max-timeshift", help="Search range of the camera-IMU time offset, +/- s."
+        ),
         report: Path | None = typer.Option(  # noqa: B008
             None, "--report", help="Folder for calibration.json and the Figure 22 PNG."
         ),
@@ -144,7 +147,8 @@ def register(app: typer.Typer) -> None:
             quat = None
         res = calibrate_mount(
             det, imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, quat, tgt,
-            camera=camera, config=CalibrationConfig(), lever_arm_prior_m=prior,
+            camera=camera, config=CalibrationConfig(max_timeshift_s=max_timeshift),
+            lever_arm_prior_m=prior,
         )  # fmt: skip
         mount_out = res.mount
         if mount is not None:
