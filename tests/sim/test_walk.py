@@ -240,6 +240,8 @@ def test_yaml_round_trip(tmp_path):
         ({"mount": {"p_cam_imu_m": [0, 1]}}, "list of 3"),
         ({"fsr": {"heel_lift_phase": [0.7, 0.8]}}, "heel_lift_phase"),
         ({"imu": 3}, "expected a mapping"),
+        ({"depth": {"dropout_prob": 1.5}}, "probability"),
+        ({"imu": {"gyro_noise_sd_rad_s": -0.1}}, "must be >= 0"),
     ],
 )
 def test_bad_config_raises(data, match):

@@ -454,6 +454,18 @@ class WalkConfig:
             raise ConfigError("fsr.heel_lift_phase must lie inside stance after foot flat")
         if self.window_s <= 0.2:
             raise ConfigError("window_s must exceed 0.2 s")
+        for section in ("depth", "imu", "fsr", "gait"):
+            sub = getattr(self, section)
+            for f in fields(sub):
+                v = getattr(sub, f.name)
+                if not isinstance(v, int | float) or isinstance(v, bool):
+                    continue
+                if f.name.endswith("_prob") and not (0.0 <= v <= 1.0):
+                    raise ConfigError(
+                        f"{section}.{f.name} must be a probability in [0, 1], got {v}"
+                    )
+                if ("_sd" in f.name or f.name.endswith(("_noise_rel", "_m", "_s"))) and v < 0:
+                    raise ConfigError(f"{section}.{f.name} must be >= 0, got {v}")
 
     @property
     def terrain_name(self) -> str:
