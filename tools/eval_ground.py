@@ -132,8 +132,32 @@ def metrics(r: dict) -> dict:
             "max": float(v.max()),
         }
 
+    # Where the ground under the subject is not visible (the camera looks past a ramp's foot
+    # or up the stairs), an ok plane must still be a real surface of the terrain: one of the
+    # walk's true ground planes (normal within 2 deg, height within 2 cm), not a blend.
+    planes = np.unique(
+        np.round(
+            np.c_[
+                r["n_w_true"],
+                r["h_true"] - np.einsum("ni,ni->n", r["n_w_true"], r["T_wc_true"][:, :3, 3]),
+            ],
+            4,
+        ),
+        axis=0,
+    )
+    ov = np.flatnonzero(ok & ~vis)
+    real = 0
+    for i in ov:
+        R, p = r["T_wc_true"][i, :3, :3], r["T_wc_true"][i, :3, 3]
+        n_c = planes[:, :3] @ R  # (P, 3): each plane's normal in C (R^T n)
+        h = planes[:, :3] @ p + planes[:, 3]  # camera height above each plane
+        match = (np.degrees(np.arccos(np.clip(n_c @ r["normal_c"][i], -1, 1))) < 2.0) & (
+            np.abs(h - r["height_m"][i]) < 0.02
+        )
+        real += bool(match.any())
     return {
         "frames": int(ok.size),
+        "ok_on_not_visible_real_surface": (real / ov.size) if ov.size else None,
         "visible": int(vis.sum()),
         "ok_on_visible": float(ok[vis].mean()) if vis.any() else None,
         "no_plane_on_not_visible": float((r["status"][~vis] == FrameStatus.NO_PLANE).mean())
@@ -148,6 +172,38 @@ def metrics(r: dict) -> dict:
         "height_err_mm": stats(1e3 * e_h[sel]),
         "ms": stats(r["ms"]),
     }
+
+
+def no_floor_frames(n: int = 60, seed: int = 3) -> dict:
+    """Analytic pico-flexx frames with no floor within the 1 m crop (floor 1.1-2 m below a
+    forward-looking camera, or a wall 0.4-0.9 m ahead with the floor out of view), with the
+    gravity prior: the estimator must answer no_plane, not a wall or a distant plane."""
+    from vdga.geometry import PinholeCamera
+    from vdga.ground import NormalRansacGround
+    from vdga.ground._synthetic import Box, Scene, camera_looking_down, render_depth_scene
+
+    cam = PinholeCamera.from_fov(224, 171, 62.0, 45.0)
+    rng = np.random.default_rng(seed)
+    est = NormalRansacGround(random_state=0)
+    status = []
+    for k in range(n):
+        if k % 2:
+            T = camera_looking_down(
+                rng.uniform(1.1, 2.0), rng.uniform(-5, 15), roll_deg=rng.uniform(-5, 5)
+            )
+            scene = Scene()
+        else:
+            T = camera_looking_down(
+                rng.uniform(0.3, 0.5), rng.uniform(-10, 2), roll_deg=rng.uniform(-5, 5)
+            )
+            y = rng.uniform(0.4, 0.9)
+            scene = Scene(boxes=(Box((-3.0, y, -0.1), (3.0, y + 0.1, 3.0)),))
+        z = render_depth_scene(cam, T, scene, noise_m=0.003, noise_quadratic=0.01, dropout=0.02,
+                               rng=np.random.default_rng(k))  # fmt: skip
+        g_c = T[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+        status.append(est.estimate(z, cam, gravity_c=g_c).plane_.status)
+    st = np.asarray(status)
+    return {"frames": n, **{s: int(np.sum(st == s)) for s in FrameStatus.ALL}}
 
 
 def split_laps(r: dict) -> np.ndarray:
@@ -286,9 +342,13 @@ def main(argv=None) -> int:
                 f"ok|vis {m['ok_on_visible']:.3f} no_plane|not-vis {m['no_plane_on_not_visible'] if m['no_plane_on_not_visible'] is not None else float('nan'):.3f} "
                 f"cam err med {c['median']:.3f} p95 {c['p95']:.3f} | world err med {w['median']:.3f} "
                 f"p95 {w['p95']:.3f} (IMU alone med {m['imu_orientation_err_deg']['median']:.3f}) | "
-                f"h err med {h['median']:.2f} mm | {m['ms']['median']:.2f} ms",
+                f"h err med {h['median']:.2f} mm | {m['ms']['median']:.2f} ms | ok-not-vis real surface "
+                f"{m['ok_on_not_visible_real_surface']}",
                 flush=True,
             )
+    nf = no_floor_frames()
+    results["no_floor_in_range"] = nf
+    print(f"no floor within the crop (analytic, gravity prior): {nf}", flush=True)
     hall = [simulate(a.work, "hallway", a.hallway_s or None, s) for s in range(1, a.subjects + 1)]
     hruns = [run(p) for p in hall]
     for i, r in enumerate(hruns):
