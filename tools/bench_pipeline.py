@@ -69,11 +69,31 @@ elif mode == "ground":
                 break
     R, _ = camera_orientation(imu.stamp_ns, imu.quat_xyzw, np.array([r.stamp_ns for r in frames]), m)
     g = -R.as_matrix()[:, 2, :]
+    import open3d as o3d
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    intr = o3d.camera.PinholeCameraIntrinsic(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy)
+    radius = o3d.geometry.KDTreeSearchParamRadius(0.1)
     est = NormalRansacGround(random_state=0)
+    t_v, t_o = [], []
     t0 = time.perf_counter()
+    # Interleaved frame by frame, so the machine's load hits both alike (as bench_ground does).
     for r, gc in zip(frames, g):
+        a = time.perf_counter()
         est.estimate(r.depth_m, cam, gravity_c=gc)
+        b = time.perf_counter()
+        img = o3d.geometry.Image(np.nan_to_num(r.depth_m, nan=0.0).astype(np.float32))
+        pc = o3d.geometry.PointCloud.create_from_depth_image(img, intr, depth_scale=1.0, depth_trunc=1.0)
+        d = pc.voxel_down_sample(0.03)
+        d.estimate_normals(radius)
+        if len(d.points) >= 3:
+            d.segment_plane(0.05, 3, 100)
+        c = time.perf_counter()
+        t_v.append(b - a)
+        t_o.append(c - b)
     res["frames"] = len(frames)
+    res["vdga_ground_ms_median"] = 1e3 * float(np.median(t_v))
+    res["vdga_ground_s"] = float(np.sum(t_v))
+    res["open3d_ms_median"] = 1e3 * float(np.median(t_o))
 res["wall_s"] = time.perf_counter() - t0
 res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 print("RESULT " + json.dumps(res))
@@ -145,9 +165,10 @@ def main() -> None:
     print(f"pinned to CPU {cpu}, one thread per numeric library; load {os.getloadavg()[0]:.1f}")
 
     res: dict = {"cpu": cpu, "load_1min": os.getloadavg()[0]}
-    res["decode"] = child(cpu, "decode", str(long_rec), str(long_mount), "-", "0")
+    print("running the baselines ...", flush=True)
+    res["decode"] = child(cpu, "decode", str(long_rec), str(long_mount), "-", "-")
     res["ground_only"] = child(
-        cpu, "ground", str(short_rec), str(short_mount), str(args.ground_frames), "0"
+        cpu, "ground", str(short_rec), str(short_mount), str(args.ground_frames), "-"
     )
     runs = (
         ("long", long_rec, long_mount, "default"),
@@ -169,8 +190,16 @@ def main() -> None:
     lines.append(
         f"baseline decode only         {fps(d):7.0f} frames/s  ({d['frames']} frames, {d['peak_rss_mb']:.0f} MB)"
     )
+    g_fps = g["frames"] / g["vdga_ground_s"]
+    load = g["open3d_ms_median"] / 3.5
     lines.append(
-        f"baseline ground only         {fps(g):7.0f} frames/s  ({g['frames']} frames in memory)"
+        f"baseline ground only         {g_fps:7.0f} frames/s  (median {g['vdga_ground_ms_median']:.2f} ms; "
+        f"Open3D stock pipeline on the same frames {g['open3d_ms_median']:.2f} ms, "
+        f"{g['open3d_ms_median'] / g['vdga_ground_ms_median']:.2f}x slower)"
+    )
+    lines.append(
+        f"load factor: Open3D here {g['open3d_ms_median']:.2f} ms / 3.5 ms on an idle core (issue 4) "
+        f"= {load:.2f}"
     )
     for key in ("long_default", "long_no_truth", "long_no_truth_no_rrd", "short_default"):
         r = res[key]
@@ -183,7 +212,12 @@ def main() -> None:
         )
     lr, sr = res["long_default"], res["short_default"]
     lines.append(
-        f"ratios: end to end (default) / ground only = {fps(lr) / fps(g):.2f}; "
+        f"end to end (default) scaled to an idle core by the load factor: {fps(lr) * load:.0f} frames/s "
+        f"({fps(lr) * load / 450.0:.2f} of the target); without truth and .rrd: "
+        f"{fps(res['long_no_truth_no_rrd']) * load:.0f} frames/s"
+    )
+    lines.append(
+        f"ratios: end to end (default) / ground only = {fps(lr) / g_fps:.2f}; "
         f"peak RSS {args.duration:g} s / {args.short:g} s = {lr['peak_rss_mb'] / sr['peak_rss_mb']:.2f} "
         f"(1.0 = memory independent of length)"
     )
