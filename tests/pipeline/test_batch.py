@@ -62,6 +62,7 @@ def test_a_crash_does_not_stop_the_others_and_a_rerun_resumes(study_dir, tmp_pat
     # One output folder per recording, mirroring the input tree.
     assert read_marker(out / "a") is not None and read_marker(out / "s2" / "b") is not None
     assert read_marker(out / "broken") is None
+    assert "broken.bag" in (out / "broken" / "vdga-error.txt").read_text()
     assert int(rows["a.bag"]["depth_frames"]) == 45
     assert float(rows["b.bag"]["ok_share"]) == 1.0
 
@@ -80,6 +81,7 @@ def test_a_crash_does_not_stop_the_others_and_a_rerun_resumes(study_dir, tmp_pat
     process_study(study_dir, out, config=CFG)
     rows = _study(out / "study.csv")
     assert rows["broken.bag"]["status"] == "done"
+    assert not (out / "broken" / "vdga-error.txt").exists()
     assert rows["a.bag"]["status"] == "up_to_date"
 
     # A changed setting makes every output stale.

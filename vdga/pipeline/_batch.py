@@ -43,6 +43,8 @@ STUDY_COLUMNS = (
 )  # fmt: skip
 
 _SUFFIXES = (".bag", ".mcap")
+#: File holding a failed recording's full error, in its output folder.
+ERROR_NAME = "vdga-error.txt"
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 10.0
 
@@ -200,6 +202,12 @@ def run_task(task: RecordingTask) -> dict:
         )
         if not isinstance(exc, VdgaError):
             row["traceback"] = traceback.format_exc()
+        # The full reason beside the (unpublished) outputs; a later success removes it.
+        try:
+            task.out_dir.mkdir(parents=True, exist_ok=True)
+            (task.out_dir / ERROR_NAME).write_text(row.get("traceback") or reason + "\n")
+        except OSError:
+            pass
         return row
 
 

@@ -151,6 +151,8 @@ class OutputFolder:
             dst = self.out_dir / src.relative_to(self.work)
             dst.parent.mkdir(parents=True, exist_ok=True)
             os.replace(src, dst)
+        with contextlib.suppress(FileNotFoundError):
+            (self.out_dir / "vdga-error.txt").unlink()  # an earlier run's failure report
         marker = dict(marker, outputs=sorted(str(r) for r in rel))
         write_json_atomic(self.out_dir / MARKER_NAME, marker)
         self.committed = True
