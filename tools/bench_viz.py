@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import statistics
 import sys
 import tempfile
@@ -54,6 +55,47 @@ def _run_once(
     return wall, cpu, stats.as_dict()
 
 
+def _run_pipeline(recording: Path, out: Path, rrd: bool) -> tuple[float, float, dict]:
+    """``vdga process`` (figures off) with or without ``recording.rrd``."""
+    import dataclasses
+
+    from vdga.config import VdgaConfig
+    from vdga.pipeline import process_recording
+
+    cfg = VdgaConfig()
+    cfg = cfg.replace(pipeline=dataclasses.replace(cfg.pipeline, rrd=rrd, figures=False))
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    res = process_recording(recording, out, config=cfg)
+    return time.perf_counter() - t0, time.process_time() - c0, res.summary
+
+
+def _pipeline_bench(recording: Path, tmp: Path, repeats: int) -> dict:
+    """Overhead of recording.rrd in ``vdga process`` (the pipeline's own 3-D view rate)."""
+    walls = {True: [], False: []}
+    cpus = {True: [], False: []}
+    size = 0
+    for i in range(repeats):
+        for rrd in (False, True):
+            out = tmp / f"proc_{i}_{rrd}"
+            w, c, _ = _run_pipeline(recording, out, rrd)
+            walls[rrd].append(w)
+            cpus[rrd].append(c)
+            if rrd:
+                size = (out / "recording.rrd").stat().st_size
+            shutil.rmtree(out)
+            print(f"pipeline repeat {i + 1}, rrd={rrd}: {w:.2f} s ({c:.2f} s CPU)", file=sys.stderr)
+    base, with_viz = statistics.median(cpus[False]), statistics.median(cpus[True])
+    return {
+        "pipeline_cpu_s_without_rrd": round(base, 3),
+        "pipeline_cpu_s_with_rrd": round(with_viz, 3),
+        "pipeline_wall_s_without_rrd": round(statistics.median(walls[False]), 3),
+        "pipeline_wall_s_with_rrd": round(statistics.median(walls[True]), 3),
+        "pipeline_logging_overhead_cpu": round((with_viz - base) / base, 4),
+        "pipeline_rrd_mb": round(size / 1e6, 1),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recording", type=Path, help="recording to process (default: simulate)")
@@ -63,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--image-every", type=int, default=1)
     ap.add_argument("--max-rate", type=float, default=5.0,
                     help="visual rate limit, Hz (vdga view's default); 0 = every frame")  # fmt: skip
+    ap.add_argument("--pipeline", action="store_true",
+                    help="also time `vdga process` with and without recording.rrd")  # fmt: skip
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
@@ -86,8 +130,9 @@ def main(argv: list[str] | None = None) -> int:
             rerun_cpu.append(c)
             sizes.append(rrd.stat().st_size)
             rrd.unlink()
-            print(f"repeat {i + 1}: null {null_s[-1]:.2f} s ({null_cpu[-1]:.2f} s CPU), "
+            print(f"view repeat {i + 1}: null {null_s[-1]:.2f} s ({null_cpu[-1]:.2f} s CPU), "
                   f"rerun {rerun_s[-1]:.2f} s ({rerun_cpu[-1]:.2f} s CPU)", file=sys.stderr)  # fmt: skip
+        pipe = _pipeline_bench(recording, tmp, args.repeats) if args.pipeline else {}
     base = statistics.median(null_s)
     with_viz = statistics.median(rerun_s)
     overhead_wall = (with_viz - base) / base
@@ -112,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         "target": 0.20,
         "meets_target": overhead <= 0.20,
         "rrd_mb": round(statistics.median(sizes) / 1e6, 1),
+        **pipe,
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -122,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"logging overhead {overhead:+.1%} of processing CPU time, {overhead_wall:+.1%} "
               f"of wall time (target <= 20%): "
               f"{'met' if out['meets_target'] else 'NOT met'}; .rrd {out['rrd_mb']} MB")  # fmt: skip
+        if pipe:
+            print(f"vdga process: {pipe['pipeline_cpu_s_without_rrd']:.2f} s CPU without "
+                  f"recording.rrd, {pipe['pipeline_cpu_s_with_rrd']:.2f} s with: overhead "
+                  f"{pipe['pipeline_logging_overhead_cpu']:+.1%} ({pipe['pipeline_rrd_mb']} MB)")  # fmt: skip
     return 0
 
 

@@ -47,7 +47,11 @@ class Visualizer(Protocol):
         heel_strike_ns: np.ndarray | None = None,
     ) -> None: ...
     def log_phase(
-        self, stamp_ns: np.ndarray, phase_ref: np.ndarray, phase_est: np.ndarray | None = None
+        self,
+        stamp_ns: np.ndarray,
+        phase_ref: np.ndarray,
+        phase_est: np.ndarray | None = None,
+        phase_true: np.ndarray | None = None,
     ) -> None: ...
     def log_ground_series(
         self,
@@ -114,7 +118,11 @@ class NullVisualizer:
         pass
 
     def log_phase(
-        self, stamp_ns: np.ndarray, phase_ref: np.ndarray, phase_est: np.ndarray | None = None
+        self,
+        stamp_ns: np.ndarray,
+        phase_ref: np.ndarray,
+        phase_est: np.ndarray | None = None,
+        phase_true: np.ndarray | None = None,
     ) -> None:
         pass
 

@@ -47,6 +47,7 @@ class Paths:
     HEEL_STRIKE = "fsr/heel_strike"  # SeriesPoints at heel-strike instants
     PHASE_REF = "gait/phase/reference"  # Scalars in [0, 1)
     PHASE_EST = "gait/phase/estimate"  # Scalars in [0, 1)
+    PHASE_TRUE = "gait/phase/truth"  # Scalars in [0, 1), simulator recordings
     INCL_X = "ground/inclination_deg/x"  # Scalars, about world x
     INCL_Y = "ground/inclination_deg/y"  # Scalars, about world y
     HEIGHT = "ground/camera_height_m"  # Scalars
@@ -65,6 +66,7 @@ SERIES_PATHS: dict[str, int] = {
     Paths.FSR: 1,
     Paths.PHASE_REF: 1,
     Paths.PHASE_EST: 1,
+    Paths.PHASE_TRUE: 1,
     Paths.INCL_X: 1,
     Paths.INCL_Y: 1,
     Paths.HEIGHT: 1,
@@ -91,6 +93,9 @@ def blueprint() -> rrb.Blueprint:
             # The images are shown in their own 2-D views; projecting the depth image into 3-D
             # as well would draw a second, denser cloud on top of the processed one.
             contents=["$origin/**", f"- {Paths.DEPTH}", f"- {Paths.INTENSITY}"],
+            # Follow the camera: a walk spans metres, the cloud and plane patch under the
+            # camera a metre; the trajectory stays visible around it.
+            eye_controls=rrb.EyeControls3D(tracking_entity=Paths.CAMERA, eye_up=[0.0, 0.0, 1.0]),
         ),
         rrb.Horizontal(
             rrb.Spatial2DView(origin=Paths.DEPTH, name="Depth (m)"),
@@ -109,6 +114,6 @@ def blueprint() -> rrb.Blueprint:
     )
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[3, 2]),
-        rrb.TimePanel(timeline=TIMELINE),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         collapse_panels=True,
     )

@@ -594,11 +594,13 @@ def _log_preloaded(viz: Visualizer, series: dict[str, Any], skipped: list[str]) 
         viz.log_fsr(fsr[0], fsr[1], strikes)
         if imu is not None and len(strikes) >= 2:
             ref = label_phase(imu[0], strikes).phase
-            est = None
+            true = None
             if truth is not None and truth.gait_phase is not None:
-                # The simulator's true phase, shown as the "estimate" line for comparison.
-                est = np.interp(imu[0], truth.gait_phase.stamp_ns, truth.gait_phase.values)
-            viz.log_phase(imu[0], ref, est)
+                tp = truth.gait_phase
+                # Nearest sample, not linear interpolation: the phase wraps from 1 to 0.
+                k = np.clip(np.searchsorted(tp.stamp_ns, imu[0]), 0, len(tp.stamp_ns) - 1)
+                true = np.asarray(tp.values, dtype=np.float64)[k]
+            viz.log_phase(imu[0], ref, None, true)
     if truth is not None and truth.camera_pose is not None and len(truth.camera_pose.stamp_ns):
         viz.log_trajectory(truth.camera_pose.stamp_ns, truth.camera_pose.values, name="truth")
 

@@ -170,6 +170,7 @@ class RerunVisualizer:
             (Paths.FSR, "FSR voltage", (200, 120, 30)),
             (Paths.PHASE_REF, "reference (heel strikes)", (90, 90, 90)),
             (Paths.PHASE_EST, "estimate", (220, 40, 120)),
+            (Paths.PHASE_TRUE, "truth (simulator)", (40, 160, 220)),
             (Paths.INCL_X, "about x", (230, 60, 60)),
             (Paths.INCL_Y, "about y", (60, 180, 60)),
             (Paths.HEIGHT, "camera height", (60, 90, 230)),
@@ -441,7 +442,11 @@ class RerunVisualizer:
                 self._add(Paths.HEEL_STRIKE, hs, at)
 
     def log_phase(
-        self, stamp_ns: np.ndarray, phase_ref: np.ndarray, phase_est: np.ndarray | None = None
+        self,
+        stamp_ns: np.ndarray,
+        phase_ref: np.ndarray,
+        phase_est: np.ndarray | None = None,
+        phase_true: np.ndarray | None = None,
     ) -> None:
         """Log reference and estimated gait phase in [0, 1) (batched; NaN samples skipped).
 
@@ -452,10 +457,13 @@ class RerunVisualizer:
             Phase from heel strikes (NaN where undefined).
         phase_est : ndarray, shape (N,), optional
             Estimated phase.
+        phase_true : ndarray, shape (N,), optional
+            True phase (simulator recordings).
         """
         t = _stamps(stamp_ns)
         for path, values, name in ((Paths.PHASE_REF, phase_ref, "phase_ref"),
-                                   (Paths.PHASE_EST, phase_est, "phase_est")):  # fmt: skip
+                                   (Paths.PHASE_EST, phase_est, "phase_est"),
+                                   (Paths.PHASE_TRUE, phase_true, "phase_true")):  # fmt: skip
             if values is None:
                 continue
             p = _column(values, len(t), name)
