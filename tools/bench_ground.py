@@ -1,13 +1,16 @@
 #!/usr/bin/env python
 """Per-frame time of vdga's ground estimator against Open3D's stock pipeline, same frames.
 
-Open3D pipeline (single thread): ``PointCloud.create_from_depth_image`` (1 m truncation),
+Open3D pipeline (single thread: OMP_NUM_THREADS=1 and ``o3d.utility.set_max_threads(1)``):
+``PointCloud.create_from_depth_image`` (1 m truncation),
 ``voxel_down_sample(0.03)``, ``estimate_normals(KDTreeSearchParamRadius(0.1))``,
 ``segment_plane(0.05, 3, N)``. vdga: ``NormalRansacGround.estimate`` (default config, and
 the dissertation preset). Frames: analytic depth images of a floor with boxes and a foot,
 ToF-like noise, random camera poses on the shank (known true plane), at 224x171 (pico flexx)
 and 640x480. The two pipelines run interleaved frame by frame so that the machine's load
 (2 shared cores) hits both alike; medians and their ratio are printed, with both normal errors.
+Wall time and process CPU time are both reported: on a loaded machine wall time is inflated
+more for longer calls (preemption), CPU time is the fairer ratio.
 
     .venv/bin/python tools/bench_ground.py            # ~1 min
     .venv/bin/python tools/bench_ground.py --frames 40 --repeats 3 --json
@@ -85,6 +88,9 @@ class Open3DPipeline:
         import open3d as o3d
 
         self.o3d = o3d
+        # OMP_NUM_THREADS alone leaves Open3D a second (TBB) worker; this makes it one thread.
+        if hasattr(o3d.utility, "set_max_threads"):
+            o3d.utility.set_max_threads(1)
         o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
         o3d.utility.random.seed(seed)
         self.intr = o3d.camera.PinholeCameraIntrinsic(
@@ -127,9 +133,9 @@ def bench(camera: PinholeCamera, frames, repeats: int, iterations: int, label: s
     errs = {k: [] for k in times}
     herrs = {k: [] for k in times}
     perf = time.perf_counter
-    # CPU time of this thread as well as wall time: with one thread per library, CPU time is
+    # CPU time of the process as well as wall time: with one thread per library, CPU time is
     # the work done, and on a shared machine it is much less noisy than wall time.
-    tcpu = time.thread_time
+    tcpu = time.process_time
     for rep in range(repeats + 1):  # repetition 0 warms caches and is not counted
         for i, (z, n_true, h_true, g_c) in enumerate(frames):
             c0, t0 = tcpu(), perf()

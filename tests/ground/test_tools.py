@@ -1,0 +1,43 @@
+"""tools/bench_ground.py and tools/eval_ground.py run on small inputs."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
+
+
+def test_bench_ground_small(capsys):
+    import bench_ground
+
+    assert bench_ground.main(["--frames", "2", "--repeats", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert [r["size"] for r in res] == ["224x171", "640x480"]
+    for r in res:
+        for k in ("open3d", "vdga", "vdga_gravity", "vdga_dissertation"):
+            assert r[k]["median_ms"] > 0 and r[k]["failed_frames"] == 0
+        # Both find the floor of the analytic frames; vdga's normal is the better one.
+        assert r["open3d"]["normal_err_median_deg"] < 10
+        assert r["vdga"]["normal_err_median_deg"] < 0.5
+
+
+def test_eval_no_floor_frames_are_no_plane():
+    import eval_ground
+
+    res = eval_ground.no_floor_frames(n=6)
+    assert res == {"frames": 6, "ok": 0, "no_plane": 6, "invalid_frame": 0}
+
+
+def test_eval_table4_and_figure(sim_walk_hallway, tmp_path):
+    import eval_ground
+
+    path, _ = sim_walk_hallway
+    r = eval_ground.run(Path(path))
+    rows = eval_ground.table4([r])
+    assert [row["lap"] for row in rows] == ["CW", "CCW"]
+    assert rows[0]["dissertation_x"] == [0.67, 3.28]
+    fig = eval_ground.figure28([r], tmp_path / "fig.png")
+    assert (tmp_path / "fig.png").stat().st_size > 10_000
+    assert 0 <= fig["angle_to_mean_deg"]["mean"] < 10
