@@ -80,6 +80,11 @@ CONFIGS = {
         lambda: MlpPhasorRegressor(),
         TrackerConfig(),
     ),
+    "causal IMU + ground normal": (
+        "imu+orient+ground_n+lags",
+        lambda: MlpPhasorRegressor(),
+        TrackerConfig(),
+    ),
 }
 
 
