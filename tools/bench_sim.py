@@ -39,11 +39,12 @@ def main() -> None:
     sim = WalkSimulator(cfg)
     n = int(np.ceil(sim.duration_s * cfg.depth.rate_hz))
     t = np.arange(n) / cfg.depth.rate_hz + cfg.mount.timeshift_cam_imu_s
-    T_wc, T_wf = sim.camera_and_foot_pose(t)
+    T_wc, _ = sim.camera_and_foot_pose(t)
+    bodies = sim.body_poses(t)
     ren = sim.renderer
     t0, c0 = time.perf_counter(), time.process_time()
     for i in range(n):
-        ren.true_depth(T_wc[i], T_wf[i])
+        ren.true_depth(T_wc[i], [T[i] for T in bodies])
     base, base_cpu = time.perf_counter() - t0, time.process_time() - c0
 
     times, cpus = [], []

@@ -327,3 +327,29 @@ def test_recorded_clocks_follow_kalibrs_timeshift(sim_walk_level):
     assert dp < 0.003 and dr < 0.3  # only the 100 Hz interpolation error
     dp0, dr0 = err(0.0)
     assert dp0 > 10 * dp and dr0 > 10 * dr  # ignoring the 34.9 ms offset is clearly wrong
+
+
+def test_other_leg_half_a_cycle_later_between_footfalls_and_sometimes_in_view():
+    sim = WalkSimulator(WalkConfig(duration_s=10.0, seed=1))
+    k, o = sim.kinematics, sim.other_leg
+    # Heel strikes alternate: each of the other leg's falls mid-stride of this one.
+    i = np.searchsorted(k.t_hs, o.t_hs[2:-2]) - 1
+    mid = (o.t_hs[2:-2] - k.t_hs[i]) / (k.t_hs[i + 1] - k.t_hs[i])
+    np.testing.assert_allclose(mid, 0.5, atol=0.02)
+    # Its feet land between this leg's footfalls, on the other side of the walking line.
+    s_mid = 0.5 * (k.s_heel[i] + k.s_heel[i + 1])
+    np.testing.assert_allclose(o.s_heel[2:-2], s_mid, atol=0.05)
+    assert np.all(o.heel_w[:, 1] > 0) and np.all(k.heel_w[:, 1] < 0)  # left vs right of +x
+    # Its shank enters the view at times (as an outlier for the ground fit), not always.
+    t = np.arange(1.0, 9.0, 0.1)
+    T_wc, _ = sim.camera_and_foot_pose(t)
+    bodies = sim.body_poses(t)
+    far = np.eye(4)
+    far[2, 3] = -100.0  # move a mesh out of sight
+    share = []
+    for n in range(len(t)):
+        z_all = sim.renderer.true_depth(T_wc[n], [T[n] for T in bodies])[0]
+        z_own = sim.renderer.true_depth(T_wc[n], [bodies[0][n], far, far])[0]
+        share.append(np.mean(z_all < z_own - 1e-3))
+    share = np.array(share)
+    assert 0.02 < np.mean(share > 0.01) < 0.6

@@ -105,6 +105,8 @@ class GaitConfig:
         peak acceleration, frequency and decay time (soft-tissue and shoe response).
     shank_length_m : float
         Ankle to knee joint centre.
+    other_leg : bool
+        Also render the other (left) leg's shoe and shank, half a cycle out of phase.
     stride_jitter : float
         Relative random variation of the template amplitude from stride to stride.
     turn_radius_m : float
@@ -138,6 +140,7 @@ class GaitConfig:
     impact_decay_s: float = 0.012
     stride_jitter: float = 0.04
     shank_length_m: float = 0.42
+    other_leg: bool = True
     turn_radius_m: float = 1.0
     turn_stride_reduction: float = 0.3
     foot: FootConfig = field(default_factory=FootConfig)

@@ -2,8 +2,9 @@
 
 All rays of a frame go to Open3D in one call. Rays are the camera's z = 1 rays
 (:attr:`PinholeCamera.rays`) rotated into the world, so the hit parameter ``t_hit`` *is* the
-z-depth. A moving mesh (the subject's shoe) lives in its own scene in its own frame; rays are
-moved into that frame (rigid motions keep ``t_hit``) and the nearer hit wins.
+z-depth. Each moving mesh (the subject's shoes, the other shank) lives in its own scene in
+its own frame; the rays that can see it (its projected bounding box) are moved into that
+frame (rigid motions keep ``t_hit``) and the nearer hit wins.
 
 Noise model (vectorised over the image), with r the radial range and cos the incidence:
 range limits, ``sigma = (sigma0 + k r^2) / sqrt(cos)`` Gaussian range noise, a per-pixel
@@ -59,7 +60,7 @@ def _scene(part: MeshPart):
 
 
 class DepthRenderer:
-    """Renders depth and amplitude images of a static mesh plus an optional moving mesh.
+    """Renders depth and amplitude images of a static mesh plus optional moving meshes.
 
     Parameters
     ----------
@@ -67,8 +68,9 @@ class DepthRenderer:
         Intrinsics (distortion is honoured through the camera's rays).
     static : MeshPart
         World-frame mesh (terrain).
-    moving : MeshPart or None
-        Mesh in its own frame (the shoe in the foot frame), placed per frame.
+    moving : MeshPart, list of MeshPart, or None
+        Meshes in their own frames (shoes in foot frames, a shank in its frame), each placed
+        per frame by its pose.
     config : DepthSimConfig
         Noise model and range limits.
     seed : int
@@ -79,16 +81,18 @@ class DepthRenderer:
         self,
         camera: PinholeCamera,
         static: MeshPart,
-        moving: MeshPart | None = None,
+        moving: MeshPart | list[MeshPart] | None = None,
         config: DepthSimConfig = DepthSimConfig(),  # noqa: B008 (frozen dataclass)
         seed: int = 0,
     ) -> None:
         self.camera = camera
         self.config = config
         self._static = static
-        self._moving = moving
+        self._moving = (
+            [] if moving is None else [moving] if isinstance(moving, MeshPart) else list(moving)
+        )
         self._scene_s = _scene(static)
-        self._scene_m = _scene(moving) if moving is not None else None
+        self._scenes_m = [_scene(m) for m in self._moving]
         rays = camera.rays.reshape(-1, 3).astype(np.float32)
         self._rays_c = rays
         self._ray_norm_flat = np.linalg.norm(rays, axis=1)
@@ -99,11 +103,18 @@ class DepthRenderer:
             config.fixed_pattern_sd_m
             * np.random.default_rng(seed).standard_normal((camera.height, camera.width))
         ).astype(np.float32)
-        if moving is not None:
-            lo, hi = moving.vertices.min(axis=0), moving.vertices.max(axis=0)
-            self._moving_corners = np.array(
-                [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])],
-                dtype=float,
+        self._corners = []
+        for m in self._moving:
+            lo, hi = m.vertices.min(axis=0), m.vertices.max(axis=0)
+            self._corners.append(
+                np.array(
+                    [
+                        [x, y, z]
+                        for x in (lo[0], hi[0])
+                        for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])
+                    ]
+                )
             )
 
     def _cast(self, scene, origin: np.ndarray, dirs: np.ndarray):
@@ -115,9 +126,11 @@ class DepthRenderer:
         out = scene.cast_rays(o3d.core.Tensor(r), nthreads=self.config.raycast_threads)
         return out["t_hit"].numpy(), out["primitive_ids"].numpy(), out["primitive_normals"].numpy()
 
-    def _moving_window(self, T_cam_moving: np.ndarray) -> tuple[slice, slice] | None:
-        """Image rows/columns that can see the moving mesh (its projected bounding box)."""
-        corners = self._moving_corners @ T_cam_moving[:3, :3].T + T_cam_moving[:3, 3]
+    def _window(
+        self, corners_m: np.ndarray, T_cam_moving: np.ndarray
+    ) -> tuple[slice, slice] | None:
+        """Image rows/columns that can see a moving mesh (its projected bounding box)."""
+        corners = corners_m @ T_cam_moving[:3, :3].T + T_cam_moving[:3, 3]
         if np.all(corners[:, 2] <= 1e-3):
             return None
         cam = self.camera
@@ -132,9 +145,10 @@ class DepthRenderer:
             return None
         return slice(v0, v1), slice(u0, u1)
 
-    def true_depth(self, T_world_cam: np.ndarray, T_world_moving: np.ndarray | None = None):
+    def true_depth(self, T_world_cam: np.ndarray, T_world_moving=None):
         """Noise-free z-depth (H, W) (inf = no hit), |cos incidence| (H, W), albedo (H, W),
-        ground-piece id (H, W)."""
+        ground-piece id (H, W). ``T_world_moving``: one (4, 4) pose per moving mesh (a list,
+        or one array for a single mesh; None leaves them out)."""
         H, W = self.camera.height, self.camera.width
         R, o = T_world_cam[:3, :3], T_world_cam[:3, 3]
         dirs = self._rays_c @ R.T.astype(np.float32)
@@ -147,36 +161,42 @@ class DepthRenderer:
         # |n . d| / |d|; rotations keep |d| = |camera ray|.
         cos = np.abs(np.einsum("ij,ij->i", nrm, dirs)) / self._ray_norm_flat
         t, cos, alb, pid = (x.reshape(H, W) for x in (t, cos, alb, pid))
-        if self._scene_m is not None and T_world_moving is not None:
-            T_cm = np.linalg.inv(T_world_cam) @ T_world_moving
-            win = self._moving_window(T_cm)
-            if win is not None:
-                Rm, om = T_world_moving[:3, :3], T_world_moving[:3, 3]
-                d = dirs.reshape(H, W, 3)[win].reshape(-1, 3)
-                # Rays into the moving frame: o_M = Rm^T (o - om), d_M = Rm^T d (= d @ Rm).
-                dm = d @ Rm.astype(np.float32)
-                tm, primm, nrmm = self._cast(self._scene_m, Rm.T @ (o - om), dm)
-                shape = t[win].shape
-                tm = tm.reshape(shape)
-                near = tm < t[win]
-                nm = self._ray_norm[win]
-                cos_m = (np.abs(np.einsum("ij,ij->i", nrmm, dm)).reshape(shape)) / nm
-                hitm = primm.reshape(shape)
-                t[win] = np.where(near, tm, t[win])
-                pid[win] = np.where(near, -1, pid[win])
-                alb[win] = np.where(near, self._moving.albedo[np.where(near, hitm, 0)], alb[win])
-                cos[win] = np.where(near, cos_m, cos[win])
+        if T_world_moving is None or not self._moving:
+            return t, cos, alb, pid
+        poses = [T_world_moving] if np.ndim(T_world_moving) == 2 else list(T_world_moving)
+        T_cw = np.linalg.inv(T_world_cam)
+        for mesh, scene, corners, T_wm in zip(
+            self._moving, self._scenes_m, self._corners, poses, strict=True
+        ):
+            win = self._window(corners, T_cw @ T_wm)
+            if win is None:
+                continue
+            Rm, om = T_wm[:3, :3], T_wm[:3, 3]
+            d = dirs.reshape(H, W, 3)[win].reshape(-1, 3)
+            # Rays into the moving frame: o_M = Rm^T (o - om), d_M = Rm^T d (= d @ Rm).
+            dm = d @ Rm.astype(np.float32)
+            tm, primm, nrmm = self._cast(scene, Rm.T @ (o - om), dm)
+            shape = t[win].shape
+            tm = tm.reshape(shape)
+            near = tm < t[win]
+            cos_m = np.abs(np.einsum("ij,ij->i", nrmm, dm)).reshape(shape) / self._ray_norm[win]
+            hitm = primm.reshape(shape)
+            t[win] = np.where(near, tm, t[win])
+            pid[win] = np.where(near, -1, pid[win])
+            alb[win] = np.where(near, mesh.albedo[np.where(near, hitm, 0)], alb[win])
+            cos[win] = np.where(near, cos_m, cos[win])
         return t, cos, alb, pid
 
     def render(
         self,
         T_world_cam: np.ndarray,
-        T_world_moving: np.ndarray | None = None,
+        T_world_moving=None,
         rng: np.random.Generator | None = None,
         noise: bool = True,
     ) -> RenderedFrame:
-        """Render one frame at camera pose ``T_world_cam`` (4, 4), the moving mesh at
-        ``T_world_moving`` (4, 4); ``noise=False`` gives the ideal sensor (range limits only)."""
+        """Render one frame at camera pose ``T_world_cam`` (4, 4), the moving meshes at
+        ``T_world_moving`` (one (4, 4) pose per mesh); ``noise=False`` gives the ideal sensor
+        (range limits only)."""
         c = self.config
         z, cos, alb, pid = self.true_depth(T_world_cam, T_world_moving)
         r = z * self._ray_norm

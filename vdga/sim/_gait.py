@@ -24,6 +24,7 @@ Derivatives for the IMU are central differences (h = 0.5 ms) of this exact traje
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,7 +113,20 @@ class WalkKinematics:
         self._jnu = rng.uniform(0.1, 0.4, 4)
         self._jph = rng.uniform(0.0, 2 * np.pi, 4)
         self._jamp = g.stride_jitter * np.sqrt(2.0 / 4)
+        self._side = 1.0  # +1 the instrumented right leg, -1 the left
+        self._footfalls_of: tuple[np.ndarray, np.ndarray] | None = None
         self._plan(duration_s)
+
+    def other_leg(self) -> WalkKinematics:
+        """The contralateral (left) leg: the same cadence process half a cycle later, each
+        foot landing halfway between two footfalls of this leg, mirrored sideways. Used to
+        render the other shoe and shank when they come into view."""
+        other = copy.copy(self)
+        other._side = -self._side
+        other._phi0 = self._phi0 + 0.5
+        other._footfalls_of = (self.t_hs, self.s_heel)
+        other._plan(self.duration_s_)
+        return other
 
     # -- phase ----------------------------------------------------------------------------------
     def _Phi_raw(self, t: np.ndarray) -> np.ndarray:
@@ -172,6 +186,16 @@ class WalkKinematics:
                 s_list[i], prev_step = self._snap(
                     intervals, s_list[i - 1], lengths[i - 1], prev_step, tr.tread_m
                 )
+        if self._footfalls_of is not None:
+            # The other leg lands between this leg's footfalls (interpolated in time).
+            t_ref, s_ref = self._footfalls_of
+            s_list = np.interp(t_hs, t_ref, s_ref)
+            if intervals is not None:
+                lo, hi = intervals[:, 0], intervals[:, 1]
+                cand = np.clip(s_list[:, None], lo[None], hi[None])
+                s_list = cand[
+                    np.arange(len(s_list)), np.argmin(np.abs(cand - s_list[:, None]), axis=1)
+                ]
         if duration_s is None:
             if tr.course_length_m is None:
                 duration_s = 60.0
@@ -187,7 +211,7 @@ class WalkKinematics:
         self.t_to = self._time_of_phase(ks + g.toe_off_phase)
         xy, heading = tr.path.evaluate(s_list)
         left = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
-        heel_xy = xy - g.step_width_m * left  # right foot
+        heel_xy = xy - self._side * g.step_width_m * left  # right foot: to the right
         z, plane, slope = tr.support(heel_xy)
         self.heel_w = np.column_stack([heel_xy, z])
         self.yaw = heading  # unwrapped (the path's heading is)
@@ -368,11 +392,15 @@ class WalkKinematics:
         slope = self.slope[k_idx] + w * (self.slope[k1] - self.slope[k_idx])
         two_pi_u = 2 * np.pi * u
         # Internal/external rotation: internal through loading, external by push-off, back in swing.
-        axial = np.radians(g.axial_rotation_deg) * (
-            np.sin(two_pi_u + 0.3) + 0.35 * np.sin(2 * two_pi_u + 1.0)
+        axial = (
+            self._side
+            * np.radians(g.axial_rotation_deg)
+            * (np.sin(two_pi_u + 0.3) + 0.35 * np.sin(2 * two_pi_u + 1.0))
         )
-        frontal = np.radians(g.frontal_rotation_deg) * (
-            np.sin(two_pi_u - 0.8) + 0.3 * np.sin(2 * two_pi_u)
+        frontal = (
+            self._side
+            * np.radians(g.frontal_rotation_deg)
+            * (np.sin(two_pi_u - 0.8) + 0.3 * np.sin(2 * two_pi_u))
         )
         return theta, yaw, slope, axial, frontal, foot_yaw
 

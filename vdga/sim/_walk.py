@@ -159,6 +159,11 @@ class WalkSimulator:
             f.albedo,
             origin_m=(-f.heel_back_m, -f.width_m / 2, 0.0),
         )
+        # The other leg: its shoe and a box shank (albedo of trousers), in view at times.
+        self.other_leg = self.kinematics.other_leg() if g.other_leg else None
+        self.other_shank = box_mesh(
+            (0.10, 0.10, g.shank_length_m - 0.05), None, 0.45, origin_m=(-0.05, -0.05, 0.05)
+        )
         self._renderer: DepthRenderer | None = None
         m = config.mount
         self._R_k_c = R_shank_cam(m)
@@ -169,8 +174,9 @@ class WalkSimulator:
     @property
     def renderer(self) -> DepthRenderer:
         if self._renderer is None:
+            moving = [self.shoe] + ([self.shoe, self.other_shank] if self.other_leg else [])
             self._renderer = DepthRenderer(
-                self.camera, self.terrain.mesh, self.shoe, self.config.depth
+                self.camera, self.terrain.mesh, moving, self.config.depth, seed=self._fpn_seed
             )
         return self._renderer
 
@@ -181,6 +187,16 @@ class WalkSimulator:
         R_wc = st.R_w_shank * self._R_k_c
         p_wc = st.ankle_w + st.R_w_shank.apply(self._r_k_c)
         return _T(R_wc, p_wc), _T(st.R_w_foot, st.p_w_foot)
+
+    def body_poses(self, t_s: np.ndarray) -> list[np.ndarray]:
+        """Poses (N, 4, 4) of the renderer's moving meshes at physical times t (N,): this
+        leg's foot, then (with ``gait.other_leg``) the other foot and the other shank."""
+        st = self.kinematics.state(t_s)
+        poses = [_T(st.R_w_foot, st.p_w_foot)]
+        if self.other_leg is not None:
+            so = self.other_leg.state(t_s)
+            poses += [_T(so.R_w_foot, so.p_w_foot), _T(so.R_w_shank, so.ankle_w)]
+        return poses
 
     def imu_pose(self, t_s: np.ndarray) -> tuple[Rotation, np.ndarray]:
         """True R_WS (N) and IMU origin p_WS (N, 3) at physical times t (N,)."""
@@ -232,16 +248,15 @@ class WalkSimulator:
                 min(int(np.ceil(b * c.depth.rate_hz - 1e-9)), n_cam),
             )
             t_cam = j / c.depth.rate_hz
-            T_wc, T_wf = (
-                self.camera_and_foot_pose(t_cam + tau) if len(j) else (np.zeros((0, 4, 4)),) * 2
-            )
+            T_wc = self.camera_and_foot_pose(t_cam + tau)[0] if len(j) else np.zeros((0, 4, 4))
             planes, plane_id = self.ground_truth(T_wc)
             visible = np.zeros(len(j), dtype=bool)
             if render and len(j):
+                bodies = self.body_poses(t_cam + tau)
                 depth = np.empty((len(j), H, W), np.float32)
                 inten = np.empty((len(j), H, W), np.uint16)
                 for f in range(len(j)):
-                    fr = self.renderer.render(T_wc[f], T_wf[f], self._rng_depth)
+                    fr = self.renderer.render(T_wc[f], [T[f] for T in bodies], self._rng_depth)
                     depth[f], inten[f] = fr.depth_m, fr.intensity
                     visible[f] = self._visible(fr, plane_id[f])
             else:
