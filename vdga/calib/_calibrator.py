@@ -141,6 +141,8 @@ class CameraImuCalibrator(MountCalibrator):
         Measured and predicted signals (Figure 22).
     excitation_ : dict
         RMS angular rate (rad/s) and angular acceleration (rad/s^2) per camera axis.
+    weights_ : tuple of 3 floats
+        Weights used for the orientation, gyro and accelerometer residuals.
     closed_form_gap_deg_ : float
         Angle between the joint rotation and the gyro-only closed form (a warning when it
         exceeds three times the rotation's 1-sigma).
