@@ -107,3 +107,43 @@ def test_bench_times_every_stage_of_a_recording(rec, capsys):
     assert stages["ground"]["frames"] == 60
     assert res["real_time_fps"] == pytest.approx(15.0, rel=1e-3)
     assert set(res["end_to_end"]) == {"with .rrd", "without .rrd"}
+
+
+def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path):
+    """A real SIGINT in the middle of `vdga process`: interrupted exit, no marker, no partial folder,
+    no output file; the rerun then completes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    bag, mount = write_walk(tmp_path / "long.bag", Walk(duration_s=20.0, fps=20.0))
+    out = tmp_path / "out"
+    cmd = [
+        sys.executable,
+        "-m",
+        "vdga",
+        "process",
+        str(bag),
+        "--mount",
+        str(mount),
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(out.glob(".partial-*")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.3)  # inside the work (depth pass, gait, figures take seconds)
+    assert proc.poll() is None, "finished before it could be interrupted"
+    os.kill(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    # 130, or -SIGINT when the interrupt escapes the CLI's handler (Python then re-raises the
+    # signal on exit); either way the run's own cleanup has happened.
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert read_marker(out) is None
+    assert list(out.iterdir()) == []  # nothing published, the partial folder removed
+    done = subprocess.run([*cmd, "--no-rrd"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert read_marker(out) is not None
