@@ -110,8 +110,8 @@ def test_bench_times_every_stage_of_a_recording(rec, capsys):
 
 
 def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path):
-    """A real SIGINT in the middle of `vdga process`: interrupted exit, no marker, no partial folder,
-    no output file; the rerun then completes."""
+    """A real SIGINT in the middle of `vdga process`: interrupted exit, no marker, no partial,
+    no output file (the rerun after an in-process interrupt is in test_process)."""
     import os
     import signal
     import subprocess
@@ -144,6 +144,3 @@ def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path):
     assert proc.returncode in (130, -signal.SIGINT), err
     assert read_marker(out) is None
     assert list(out.iterdir()) == []  # nothing published, the partial folder removed
-    done = subprocess.run([*cmd, "--no-rrd"], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    assert read_marker(out) is not None
