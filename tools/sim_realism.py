@@ -188,12 +188,64 @@ def figure(res: dict, extra: dict, cyc: dict, out: Path) -> None:
     plt.close(fig)
 
 
+def frames_figure(out: Path, seed: int) -> None:
+    """Rendered frames across one gait cycle (cf. the dissertation's Figure 23): amplitude
+    and depth on level ground, depth on stairs and in the hallway."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vdga.sim import WalkConfig, WalkSimulator
+
+    phases = [0.0, 0.2, 0.35, 0.6, 0.75, 0.9]
+    rows = [
+        ("level", "intensity", 2),
+        ("level", "depth", 2),
+        ("stairs", "depth", 5),
+        ("hallway", "depth", 3),
+    ]
+    fig, ax = plt.subplots(
+        len(rows), len(phases), figsize=(2.2 * len(phases), 1.8 * len(rows)), dpi=42
+    )
+    sims = {}
+    for r, (terrain, kind, stride) in enumerate(rows):
+        if terrain not in sims:
+            sims[terrain] = WalkSimulator(WalkConfig(terrain=terrain, duration_s=12.0, seed=seed))
+        sim = sims[terrain]
+        kin = sim.kinematics
+        k_abs = int(np.floor(kin.phase(np.array([0.0]))[0])) + stride
+        t = kin._time_of_phase(k_abs + np.array(phases))
+        T_wc, _ = sim.camera_and_foot_pose(t)
+        bodies = sim.body_poses(t)
+        for c in range(len(phases)):
+            fr = sim.renderer.render(T_wc[c], [T[c] for T in bodies], np.random.default_rng(c))
+            a = ax[r, c]
+            if kind == "intensity":
+                a.imshow(np.clip(fr.intensity, 0, np.percentile(fr.intensity, 99)), cmap="gray")
+            else:
+                a.imshow(fr.depth_m, cmap="turbo", vmin=0.0, vmax=2.5)
+            a.set_xticks([])
+            a.set_yticks([])
+            if r == 0:
+                a.set_title(f"{int(100 * phases[c])} % of the cycle", fontsize=9)
+            if c == 0:
+                a.set_ylabel(f"{terrain}\n{kind}", fontsize=9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=120.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("docs/figures/sim_realism.png"))
     ap.add_argument("--no-figure", action="store_true")
+    ap.add_argument(
+        "--frames", type=Path, default=None, help="also render sample frames to this PNG"
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     res, extra = realism(args.duration, args.seed)
@@ -202,6 +254,9 @@ def main() -> None:
     if not args.no_figure:
         figure(res, extra, cyc, args.out)
         res["figure"] = str(args.out)
+    if args.frames is not None:
+        frames_figure(args.frames, args.seed)
+        res["frames_figure"] = str(args.frames)
     if args.json:
         print(json.dumps(res))
     else:
