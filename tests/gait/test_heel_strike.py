@@ -59,6 +59,22 @@ class TestHeelStrikeDetector(EstimatorContract):
         assert hyst.heel_strikes_ns_.size == 2
         assert none.heel_strikes_ns_.size > 4
 
+    def test_single_sample_spikes_in_swing_are_rejected(self):
+        strikes = np.array([1.0, 2.05, 3.1, 4.2])
+        t, v = _ramp_signal(strikes)
+        clean = HeelStrikeDetector().detect(t, v).heel_strikes_ns_
+        spiky = v.copy()
+        for s in strikes[:-1]:
+            k = round((s + 0.55) * 100)  # swing, after the refractory period
+            spiky[k] = 3.3
+        det = HeelStrikeDetector().detect(t, spiky)
+        np.testing.assert_array_equal(det.heel_strikes_ns_, clean)
+        assert det.n_rejected_ == 3
+        # without the check the spikes fire (a 0.3 s refractory period keeps the true strikes
+        # that follow them 0.5 s later)
+        loose = HeelStrikeDetector(min_high_s=0.0, refractory_s=0.3).detect(t, spiky)
+        assert loose.heel_strikes_ns_.size == clean.size + 3
+
     def test_refractory_rejects_early_second_crossing(self):
         t, v = _ramp_signal([1.0, 1.6, 3.0])  # 0.6 s apart: the second is a re-contact
         det = HeelStrikeDetector(refractory_s=0.8).detect(t, v)

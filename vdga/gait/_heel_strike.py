@@ -44,7 +44,8 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
     """Heel strikes as rising crossings of a voltage threshold, with hysteresis and refractory.
 
     A strike fires when the voltage rises through ``threshold_v`` after having been below
-    ``threshold_v - hysteresis_v`` for at least ``min_low_s``; a strike within
+    ``threshold_v - hysteresis_v`` for at least ``min_low_s`` and stays above that level for at
+    least ``min_high_s``; a strike within
     ``refractory_s`` of the previous accepted one is discarded. Hysteresis absorbs noise around
     the threshold; the refractory period absorbs the heel re-contact after the mid-stance drop
     to 0 V (dissertation 7.4, Figure 26). The strike's time is the crossing instant, linearly
@@ -63,6 +64,9 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         Minimum interval between strikes, seconds.
     min_low_s : float
         Minimum time below the re-arm level before a new strike, seconds (debounce).
+    min_high_s : float
+        Minimum time the voltage stays above the re-arm level after the crossing, seconds:
+        rejects spikes (offline labelling: it looks this far ahead).
 
     Attributes
     ----------
@@ -75,7 +79,7 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
     hysteresis_v_ : float
         The hysteresis used.
     n_rejected_ : int
-        Rising crossings discarded by the refractory period.
+        Rising crossings discarded (debounce, spike or refractory period).
     """
 
     def __init__(
@@ -85,16 +89,20 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         hysteresis_v: float = 0.3,
         refractory_s: float = 0.4,
         min_low_s: float = 0.03,
+        min_high_s: float = 0.02,
     ) -> None:
         self.threshold_v = threshold_v
         self.hysteresis_v = hysteresis_v
         self.refractory_s = refractory_s
         self.min_low_s = min_low_s
+        self.min_high_s = min_high_s
 
     def _resolve_threshold(self, v: np.ndarray) -> tuple[float, float]:
         thr = parse_fsr_threshold(self.threshold_v)
-        if not (self.hysteresis_v >= 0 and self.refractory_s >= 0 and self.min_low_s >= 0):
-            raise InputError("hysteresis_v, refractory_s and min_low_s must be >= 0")
+        if not all(
+            x >= 0 for x in (self.hysteresis_v, self.refractory_s, self.min_low_s, self.min_high_s)
+        ):
+            raise InputError("hysteresis_v, refractory_s, min_low_s and min_high_s must be >= 0")
         if thr != "auto":
             return float(thr), float(self.hysteresis_v)
         low, high = np.percentile(v, [5.0, 95.0])
@@ -143,7 +151,8 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         i = rising
         frac = (thr - v[i - 1]) / (v[i] - v[i - 1])
         t_cross = t_s[i - 1] + frac * (t_s[i] - t_s[i - 1])
-        # Debounce: time since the state last went low must be at least min_low_s.
+        # Debounce: low for at least min_low_s before, loaded for at least min_high_s after
+        # (a spike of a sample or two in swing is not a heel strike).
         fell = np.flatnonzero((state[1:] == 0) & (state[:-1] == 1)) + 1
         keep = []
         last = -np.inf
@@ -151,7 +160,8 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         for k, idx in enumerate(i):
             j = np.searchsorted(fell, idx) - 1
             low_since = t_s[fell[j]] if j >= 0 else -np.inf
-            if t_s[idx] - low_since < self.min_low_s:
+            high_until = t_s[fell[j + 1]] if j + 1 < fell.size else np.inf
+            if t_s[idx] - low_since < self.min_low_s or high_until - t_s[idx] < self.min_high_s:
                 n_rejected += 1
                 continue
             if t_cross[k] - last < self.refractory_s:
