@@ -211,3 +211,10 @@ def test_vga_resolution_and_stride():
     full = NormalRansacGround(random_state=0, config=GroundConfig(pixel_stride=1)).estimate(z, cam)
     assert full.stride_ == 1 and full.n_points_ > 20 * est.n_points_ / (est.stride_**2)
     assert angle_deg(full.plane_.normal_c, n_c) < 0.2
+
+
+def test_oversized_voxel_grid_is_a_config_error():
+    z, *_ = frame(PICO, camera_looking_down(0.4, 45.0), Scene())
+    est = NormalRansacGround(config=GroundConfig(voxel_m=0.002, crop_m=4.0))
+    with pytest.raises(ConfigError, match="voxel grid"):
+        est.estimate(z, PICO)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csr_matrix
 
+from vdga._errors import ConfigError
 from vdga.geometry import PinholeCamera
 from vdga.ground._config import GroundConfig
 
@@ -26,6 +27,9 @@ _OFFSETS27 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="
     -1, 3
 )
 
+
+# Look-up tables are int32 arrays of the grid's size: 64 M cells = 256 MB at most.
+_MAX_GRID_CELLS = 64_000_000
 
 # Row pairs and cyclic component orders of the cross products in smallest_eigvec_sym3.
 _PAIR0 = np.array([0, 0, 1])
@@ -77,6 +81,11 @@ class VoxelGrid:
         self.origin = np.floor(lo * self.inv_voxel) - 1.0  # in voxel units
         self.dims = (np.floor(hi * self.inv_voxel) - self.origin + 2).astype(np.int64)
         self.size = int(np.prod(self.dims))
+        if self.size > _MAX_GRID_CELLS:
+            raise ConfigError(
+                f"ground voxel grid of {self.dims.tolist()} cells ({self.size:.3g}) for this camera "
+                f"is too large: increase voxel_m ({v}) or decrease crop_m ({crop})"
+            )
         # Normal neighbourhood: 3x3x3 block of cells of f voxels (see GroundConfig).
         self.f = max(1, round(config.normal_radius_m / (1.5 * v)))
         self.cdims = self.dims // self.f + 3
@@ -91,8 +100,10 @@ class VoxelGrid:
         # Look-up tables key -> index, kept at -1 between frames: each frame sets and then
         # resets only its own entries (refilling 40k entries per frame costs more than the
         # rest of the voxel stage). Not thread-safe: one grid per estimator instance.
-        self.vlut = np.full(self.size, -1, dtype=np.int64)
-        self.clut = np.full(self.csize, -1, dtype=np.int64)
+        self.vlut = np.full(self.size, -1, dtype=np.int32)
+        self.clut = np.full(self.csize, -1, dtype=np.int32)
+        # int32 indices: scipy.sparse would otherwise copy int64 ones down to int32.
+        self.ones = np.ones(0)
 
 
 @dataclass
@@ -211,7 +222,7 @@ def voxelize(depth: np.ndarray, scale: float, grid: VoxelGrid, config: GroundCon
     keys = np.flatnonzero(counts_all > 0)  # ~4x faster than on the ints
     m = keys.size
     lut = grid.vlut
-    lut[keys] = np.arange(m)
+    lut[keys] = np.arange(m, dtype=np.int32)
     try:
         inv = lut[key]
         counts = counts_all[keys].astype(np.float64)
@@ -247,7 +258,7 @@ def _normals(keys, cen, grid: VoxelGrid):
         ccount = np.bincount(ckey, minlength=grid.csize)
         cell_keys = np.flatnonzero(ccount > 0)
         lut, offsets = grid.clut, grid.coffsets
-        lut[cell_keys] = np.arange(cell_keys.size)
+        lut[cell_keys] = np.arange(cell_keys.size, dtype=np.int32)
         vcell = lut[ckey]
         k = cell_keys.size
         w = np.concatenate([p, p[:, _I6] * p[:, _J6]], axis=1)

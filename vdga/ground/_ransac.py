@@ -148,7 +148,7 @@ def _largest_cluster(keys: np.ndarray, sel: np.ndarray, grid: VoxelGrid) -> np.n
         return sel
     lut = grid.vlut
     kk = keys[idx]
-    lut[kk] = np.arange(k)
+    lut[kk] = np.arange(k, dtype=np.int32)
     # Offsets of half the 26-neighbourhood (the graph is undirected); keys are interior
     # (the grid has a one-voxel border), so the look-ups stay in range.
     half = grid.voffsets[grid.voffsets > 0]
