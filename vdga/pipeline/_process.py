@@ -39,6 +39,8 @@ _BATCH = 64
 #: A depth frame waits at most this long (newest depth stamp minus its own) for the IMU.
 _LOOKAHEAD_NS = 500_000_000
 _NAN3 = np.full(3, np.nan)
+#: Samples per block when the series go to Rerun.
+_SERIES_BLOCK = 8192
 
 
 class _Columns(FrameColumns):
@@ -578,22 +580,35 @@ class _Run:
         self._tick("gait", t0)
 
     def _log_series(self) -> None:
+        """The complete time series, in blocks (bounded transient memory in Rerun)."""
         t0 = time.perf_counter()
         viz = self.viz
+        blk = _SERIES_BLOCK
+
+        def blocks(n: int):
+            return [slice(i, min(i + blk, n)) for i in range(0, n, blk)]
+
         if self.imu is not None:
-            viz.log_imu(self.imu["t"], self.imu["gyro"], self.imu["accel"], self.imu["quat"])
+            imu = self.imu
+            for sl in blocks(len(imu["t"])):
+                viz.log_imu(imu["t"][sl], imu["gyro"][sl], imu["accel"][sl], imu["quat"][sl])
         if self.fsr is not None:
-            strikes = self.gait.get("heel_strikes_ns")
-            viz.log_fsr(self.fsr["t"], self.fsr["v"], strikes)
+            fsr, strikes = self.fsr, self.gait.get("heel_strikes_ns")
+            for k, sl in enumerate(blocks(len(fsr["t"]))):
+                viz.log_fsr(fsr["t"][sl], fsr["v"][sl], strikes if k == 0 else None)
         g = self.gait
         if g.get("phase_t") is not None and g.get("phase_ref") is not None:
-            viz.log_phase(g["phase_t"], g["phase_ref"], g.get("phase_est"))
+            est = g.get("phase_est")
+            for sl in blocks(len(g["phase_t"])):
+                viz.log_phase(
+                    g["phase_t"][sl], g["phase_ref"][sl], None if est is None else est[sl]
+                )
         fr = self.frames.arrays()
-        if fr["stamp_ns"].size:
-            n = fr["normal_w"]
+        for sl in blocks(fr["stamp_ns"].size):
+            n = fr["normal_w"][sl]
             ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
             iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
-            viz.log_ground_series(fr["stamp_ns"], ix, iy, fr["height_m"])
+            viz.log_ground_series(fr["stamp_ns"][sl], ix, iy, fr["height_m"][sl])
         self._tick("viz_series", t0)
 
     # -- after the pass ------------------------------------------------------------------
