@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vdga._errors import InputError
+from vdga._log import logger
 from vdga.gait._config import GaitConfig
 from vdga.gait._evaluate import (
     PhaseErrors,
@@ -207,6 +208,14 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
         ``raw_phase`` (N,), ``phase`` (N,, tracked if the model has a tracker and ``track``),
         ``cadence_hz`` (N,, NaN without tracker).
     """
+    if walk.stamp_ns.size > 10:
+        rate = 1e9 / np.median(np.diff(walk.stamp_ns))
+        if abs(rate / model.features.rate_hz - 1.0) > 0.05:
+            # Lags and low-passes are counted in samples of the training rate.
+            logger.warning(
+                "%s: IMU rate %.1f Hz differs from the model's %.1f Hz; its lags are off in time",
+                walk.name, rate, model.features.rate_hz,
+            )  # fmt: skip
     X = walk_features(walk, model.features)
     P = np.full((X.shape[0], 2), np.nan)
     ok = np.all(np.isfinite(X), axis=1)
