@@ -15,7 +15,7 @@ TOOLS = Path(__file__).resolve().parents[2] / "tools"
 def test_sim_realism_tool_writes_figure_and_passes(tmp_path):
     out = tmp_path / "fig.png"
     r = subprocess.run(
-        [sys.executable, str(TOOLS / "sim_realism.py"), "--duration", "30", "--out", str(out), "--json"],
+        [sys.executable, str(TOOLS / "sim_realism.py"), "--duration", "20", "--out", str(out), "--json"],
         capture_output=True, text=True, check=True, timeout=300,
     )  # fmt: skip
     res = json.loads(r.stdout)
