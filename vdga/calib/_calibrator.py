@@ -286,7 +286,11 @@ class CameraImuCalibrator(MountCalibrator):
             if self.lever_arm_prior_m is None
             else np.asarray(self.lever_arm_prior_m, float)
         )
-        lever0 = self._lever_arm_lsq(m0, R_cs, R_wl, accel)
+        rates = None
+        if cfg.lever_arm_rates == "gyro":
+            w_s, a_s = _gyro_rates(t_imu, seg, gyro, cfg.gyro_window_s)
+            rates = (R_cs.apply(w_s - bias), R_cs.apply(a_s))
+        lever0 = self._lever_arm_lsq(m0, R_cs, R_wl, accel, rates)
         x0 = np.zeros(_NPAR)
         x0[_P] = lever0
         x0[_TD] = td0
@@ -301,6 +305,8 @@ class CameraImuCalibrator(MountCalibrator):
         logger.info("closed-form start: timeshift %.2f ms (r=%.3f)", td0 * 1e3, corr)
 
         problem = _Problem(traj, t_imu, seg, gyro, accel, R_ws_meas, R_cs, R_wl, cfg)
+        if cfg.lever_arm_rates == "gyro":
+            problem.gyro_rates = _gyro_rates(t_imu, seg, gyro, cfg.gyro_window_s)
         free = np.ones(_NPAR, bool)
         if not cfg.estimate_gyro_bias:
             free[_BG] = False
@@ -378,10 +384,13 @@ class CameraImuCalibrator(MountCalibrator):
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
-    def _lever_arm_lsq(m, R_cs: Rotation, R_wl: Rotation, accel: np.ndarray) -> np.ndarray:
+    def _lever_arm_lsq(
+        m, R_cs: Rotation, R_wl: Rotation, accel: np.ndarray, rates=None
+    ) -> np.ndarray:
         g_l = R_wl.inv().apply([0.0, 0.0, GRAVITY_M_S2])
         lhs = R_cs.apply(accel) - m.R_board_cam.inv().apply(m.a_board_m_s2 + g_l)
-        A = _skew(m.alpha_c_rad_s2) + _skew(m.omega_c_rad_s) @ _skew(m.omega_c_rad_s)
+        w, al = rates if rates is not None else (m.omega_c_rad_s, m.alpha_c_rad_s2)
+        A = _skew(al) + _skew(w) @ _skew(w)
         sol, *_ = np.linalg.lstsq(A.reshape(-1, 3), lhs.reshape(-1), rcond=None)
         return sol
 
@@ -487,6 +496,32 @@ def align_rates(
     return R_cs, bias
 
 
+def _gyro_rates(
+    t_s: np.ndarray, seg: np.ndarray, gyro: np.ndarray, window_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothed angular velocity and its derivative from the gyro (frame S), per segment.
+
+    Savitzky-Golay (cubic, ``window_s`` wide, as the dissertation differentiated its poses) on
+    each run of samples of one segment. The lever-arm terms of eq. 7.5 use these rather than
+    the camera's: the camera's angular acceleration is the second derivative of noisy poses,
+    and noise in a regressor pulls its coefficient (the lever arm) toward zero.
+    Runs shorter than the window keep the raw gyro and a zero derivative.
+    """
+    from scipy.signal import savgol_filter
+
+    w = gyro.copy()
+    a = np.zeros_like(gyro)
+    dt = float(np.median(np.diff(t_s)))
+    n = max(round(window_s / dt) | 1, 5)
+    edges = np.flatnonzero(np.diff(seg) != 0) + 1
+    for idx in np.split(np.arange(seg.size), edges):
+        if idx.size < n:
+            continue
+        w[idx] = savgol_filter(gyro[idx], n, 3, axis=0)
+        a[idx] = savgol_filter(gyro[idx], n, 3, deriv=1, delta=dt, axis=0)
+    return w, a
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrices of vectors (N, 3) -> (N, 3, 3)."""
     z = np.zeros(len(v))
@@ -509,6 +544,7 @@ class _Problem:
         self.R_cs0, self.R_wl0, self.cfg = R_cs0, R_wl0, cfg
         self.w_q, self.w_g, self.w_a = cfg.weights if cfg.weights is not None else (1.0, 1.0, 1.0)
         self._cache: dict[float, object] = {}
+        self.gyro_rates: tuple[np.ndarray, np.ndarray] | None = None
         self.rate_hz = 1.0 / float(np.median(np.diff(t_imu)))
         self.n_terms = 9 if R_ws_meas is not None else 6
 
@@ -536,7 +572,11 @@ class _Problem:
         gyro = R_sc.apply(m.omega_c_rad_s) + x[_BG]
         g_l = R_wl.inv().apply([0.0, 0.0, GRAVITY_M_S2])
         r = x[_P]
-        w, al = m.omega_c_rad_s, m.alpha_c_rad_s2
+        if self.gyro_rates is not None:
+            w = R_cs.apply(self.gyro_rates[0] - x[_BG])
+            al = R_cs.apply(self.gyro_rates[1])
+        else:
+            w, al = m.omega_c_rad_s, m.alpha_c_rad_s2
         f_c = (
             m.R_board_cam.inv().apply(m.a_board_m_s2 + g_l)
             + np.cross(al, r)

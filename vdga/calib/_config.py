@@ -33,6 +33,13 @@ class CalibrationConfig:
     knot_spacing_s : float
         Knot spacing of the least-squares quintic splines smoothing the camera poses (the
         dissertation's Savitzky-Golay window spanned 0.2 s).
+    lever_arm_rates : {"gyro", "camera"}
+        Where the angular velocity and acceleration of the lever-arm terms of eq. 7.5 come
+        from: the gyro (smoothed, differentiated; default) or the camera trajectory (noisier:
+        its angular acceleration is a second derivative of poses, which biases the lever arm
+        toward zero).
+    gyro_window_s : float
+        Savitzky-Golay window (cubic) for the gyro rates (dissertation: 21 samples at 100 Hz).
     max_timeshift_s : float
         Search range of the time offset, +/- seconds.
     weights : tuple of 3 floats or None
@@ -81,6 +88,8 @@ class CalibrationConfig:
     max_gap_s: float = 0.2
     min_segment_s: float = 1.0
     knot_spacing_s: float = 0.15
+    lever_arm_rates: str = "gyro"
+    gyro_window_s: float = 0.21
     max_timeshift_s: float = 1.0
     weights: tuple[float, float, float] | None = None
     orientation_weight: float = 0.2
@@ -108,5 +117,9 @@ class CalibrationConfig:
             len(self.weights) != 3 or min(self.weights) < 0 or max(self.weights) <= 0
         ):
             raise ConfigError(f"weights must be three non-negative numbers, got {self.weights}")
+        if self.lever_arm_rates not in ("gyro", "camera"):
+            raise ConfigError(
+                f"lever_arm_rates must be 'gyro' or 'camera', got {self.lever_arm_rates!r}"
+            )
         if self.loss not in ("linear", "soft_l1", "huber", "cauchy", "arctan"):
             raise ConfigError(f"unknown loss {self.loss!r}")
