@@ -120,7 +120,7 @@ class GroundConfig:
     sample_normal_angle_deg: float = 5.0
     normal_hypotheses: int = 32
     score_subset: int = 256
-    refit_iterations: int = 2
+    refit_iterations: int = 1
     refit_distance_threshold_m: float = 0.02
     refit_max_curvature: float = 1.0
     kink_angle_deg: float = 2.0
