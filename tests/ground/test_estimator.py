@@ -80,7 +80,9 @@ def test_wall_only_is_no_plane_with_gravity_prior():
     wall = Scene(floor=True, boxes=(Box((-3, 0.5, -0.1), (3, 0.6, 3)),))
     z, _, _, g_c = frame(PICO, T, wall)
     est = NormalRansacGround(random_state=0)
-    assert est.estimate(z, PICO, gravity_c=g_c).plane_.status == FrameStatus.NO_PLANE
+    p = est.estimate(z, PICO, gravity_c=g_c).plane_
+    assert p.status == FrameStatus.NO_PLANE and p.inliers == 0 and p.inlier_ratio == 0
+    assert len(est.points_c_) > 100 and not est.inlier_mask_.any()
     # Without the prior the wall is a good plane: that is what the prior is for.
     p = est.estimate(z, PICO).plane_
     assert p.ok and angle_deg(p.normal_c, [0, 0, -1]) < 1.0

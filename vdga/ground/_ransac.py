@@ -196,6 +196,7 @@ def fit_plane(
     -------
     plane : PlaneEstimate
     inlier_mask : ndarray, shape (M,), bool
+        All False unless the plane is ``ok``.
     """
     m = cloud.keys.size
     none = np.zeros(m, dtype=bool)
@@ -277,9 +278,9 @@ def fit_plane(
     k = int(sel.sum())
     ratio = k / m
     if k < config.min_inliers:
-        return PlaneEstimate.failed(FrameStatus.NO_PLANE, f"{k} inliers", ratio), sel
+        return PlaneEstimate.failed(FrameStatus.NO_PLANE, f"{k} inliers"), none
     if up_c is not None and bn @ up_c < np.cos(np.radians(config.gravity_max_tilt_deg)):
-        return PlaneEstimate.failed(FrameStatus.NO_PLANE, "refit plane not horizontal", ratio), sel
+        return PlaneEstimate.failed(FrameStatus.NO_PLANE, "refit plane not horizontal"), none
     if lam is None:
         lam = _refit(P[sel], w[sel])[2] if k >= 3 else np.zeros(3)
     res = P[sel] @ bn + bd
@@ -292,6 +293,6 @@ def fit_plane(
         * min(1.0, extent / config.min_extent_m)
     )
     if quality < config.min_quality:
-        return PlaneEstimate.failed(FrameStatus.NO_PLANE, f"quality {quality:.2f}", ratio), sel
+        return PlaneEstimate.failed(FrameStatus.NO_PLANE, f"quality {quality:.2f}"), none
     plane = PlaneEstimate(FrameStatus.OK, bn.copy(), bd, k, ratio, quality, rms, "")
     return plane, sel
