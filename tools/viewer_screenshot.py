@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--out", type=Path, default=Path("viewer_hallway.png"))
     ap.add_argument("--recording", type=Path, help="recording to show (default: simulate)")
-    ap.add_argument("--duration", type=float, default=12.0, help="simulated walk length, s")
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated walk length, s")
     ap.add_argument("--terrain", default="hallway")
     ap.add_argument("--max-rate", type=float, default=15.0)
     ap.add_argument("--wait", type=float, default=25.0, help="seconds for the viewer to load")
