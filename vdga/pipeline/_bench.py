@@ -59,7 +59,7 @@ def bench_stages(
     from vdga.geometry import camera_orientation
     from vdga.ground import NormalRansacGround
     from vdga.io import open_recording, read_mount
-    from vdga.pipeline._process import process_recording
+    from vdga.pipeline._process import _BATCH, process_recording
     from vdga.records import StreamKind
 
     cfg = config or VdgaConfig()
@@ -82,10 +82,11 @@ def bench_stages(
     n = len(frames)
     t0 = time.perf_counter()
     R = np.empty((n, 3, 3))
-    for i in range(0, n, 32):
-        R_WC, _ = camera_orientation(imu.stamp_ns, imu.quat_xyzw, stamps[i : i + 32], m)
-        R[i : i + 32] = R_WC.as_matrix()
-    rows.append(_row("orientation (slerp, batches of 32)", time.perf_counter() - t0, n))
+    B = _BATCH
+    for i in range(0, n, B):
+        R_WC, _ = camera_orientation(imu.stamp_ns, imu.quat_xyzw, stamps[i : i + B], m)
+        R[i : i + B] = R_WC.as_matrix()
+    rows.append(_row(f"orientation (slerp, batches of {B})", time.perf_counter() - t0, n))
     est = NormalRansacGround(config=cfg.ground, random_state=0)
     t0 = time.perf_counter()
     planes = []
