@@ -17,8 +17,15 @@ DATA = __import__("pathlib").Path(__file__).resolve().parents[2] / ".." / "share
 
 # Room cameras 1.3-1.8 m above the floor: crop 3 m, a 50 mm band (Kinect noise at 2-3 m),
 # "camera roughly upright" prior (gravity along +y of C, 45 deg tolerance), and the floor is
-# the lowest of parallel planes (a table top is another large horizontal plane).
-ROOM = dict(crop_m=3.0, distance_threshold_m=0.05, gravity_max_tilt_deg=45.0, prefer_lowest=True)
+# the lowest of parallel planes (a table top is another large horizontal plane); two refits
+# (structured-light noise at 2-3 m leaves the first refit a degree off now and then).
+ROOM = dict(
+    crop_m=3.0,
+    distance_threshold_m=0.05,
+    gravity_max_tilt_deg=45.0,
+    prefer_lowest=True,
+    refit_iterations=2,
+)
 UPRIGHT = np.array([0.0, 1.0, 0.0])
 
 
