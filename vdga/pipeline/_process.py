@@ -650,7 +650,11 @@ class _Run:
         depth_wall = self.timing.get("depth_pass", 0.0)
         timing = {k: round(v, 4) for k, v in self.timing.items()}
         if nframes:
+            # frames_per_s: the depth pass; end_to_end_frames_per_s: the whole run (reading,
+            # gait, figures, summary included).
             timing["frames_per_s"] = round(nframes / depth_wall, 1) if depth_wall > 0 else None
+            total = self.timing.get("total", 0.0)
+            timing["end_to_end_frames_per_s"] = round(nframes / total, 1) if total > 0 else None
             timing["ms_per_frame"] = {
                 "median": round(float(np.median(fr["ms"])), 4),
                 "p95": round(float(np.percentile(fr["ms"], 95)), 4),

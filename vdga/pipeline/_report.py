@@ -107,9 +107,12 @@ def format_summary(summary: dict, out_dir: object = None) -> str:
     if t.get("frames_per_s"):
         per = t.get("ms_per_frame_by_stage") or {}
         stages = "  ".join(f"{k} {v:.2f}" for k, v in per.items())
+        rate = ((summary.get("streams") or {}).get("depth") or {}).get("rate_hz") or 0.0
+        rt = f" ({t['frames_per_s'] / rate:.1f}x real time)" if rate else ""
+        e2e = t.get("end_to_end_frames_per_s")
         lines.append(
-            f"speed      {_num(t.get('frames_per_s'), '.0f')} frames/s "
-            f"({_num(t.get('frames_per_s', 0) / 45.0, '.1f')}x real time at 45 fps); ms/frame: {stages}"
+            f"speed      depth pass {_num(t.get('frames_per_s'), '.0f')} frames/s{rt}, whole run "
+            f"{_num(e2e, '.0f')} frames/s; ms/frame: {stages}"
         )
     lines.append(f"total      {_num(t.get('total'), '.1f', ' s')}")
     for s in summary.get("skipped") or []:
