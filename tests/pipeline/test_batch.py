@@ -146,3 +146,22 @@ def test_unreachable_scheduler_is_one_clear_error(study_dir, tmp_path, monkeypat
 def test_bad_jobs_is_an_input_error(study_dir, tmp_path):
     with pytest.raises(InputError, match="--jobs"):
         process_study(study_dir, tmp_path / "o", jobs=0)
+
+
+def test_every_recording_format_in_a_study(tmp_path):
+    """ROS1 .bag, .mcap and a ROS2 bag folder side by side: all found, all processed alike."""
+    d = tmp_path / "formats"
+    d.mkdir()
+    walk = Walk(duration_s=2.0)
+    write_walk(d / "one.bag", walk)
+    write_walk(d / "two.mcap", walk)
+    write_walk(d / "three", walk)  # a ROS2 bag folder (sqlite3)
+    assert [p.name for p in find_recordings(d)] == ["one.bag", "three", "two.mcap"]
+    res = process_study(d, tmp_path / "out", config=CFG)
+    assert [r["status"] for r in res.rows] == ["done"] * 3, [r["reason"] for r in res.rows]
+    csvs = [
+        (tmp_path / "out" / n / "ground.csv").read_text().splitlines()
+        for n in ("one", "two", "three")
+    ]
+    strip = [[row.rsplit(",", 1)[0] for row in c] for c in csvs]  # all but the ms column
+    assert strip[0] == strip[1] == strip[2]
