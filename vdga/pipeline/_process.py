@@ -341,12 +341,17 @@ class _Run:
         self._rr_stream = None
         if not self.config.pipeline.rrd:
             return NullVisualizer()
+        import hashlib
+
         import rerun as rr
 
         from vdga.viz import RerunVisualizer
         from vdga.viz._layout import APPLICATION_ID
 
-        stream = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording.stem)
+        # One id per recording file: recordings of a study that share a name (s1/walk.bag,
+        # s2/walk.bag) must not merge when opened together in the viewer.
+        digest = hashlib.sha1(str(self.recording.resolve()).encode()).hexdigest()[:8]
+        stream = rr.RecordingStream(APPLICATION_ID, recording_id=f"{self.recording.stem}-{digest}")
         stream.save(str(self.work / "recording.rrd"))
         self._rr_stream = stream
         return RerunVisualizer(stream)
