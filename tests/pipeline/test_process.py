@@ -124,7 +124,9 @@ def test_rrd_holds_the_frames_and_series(full):
     from vdga.viz import Paths, read_rrd_summary
 
     _, _, out, _ = full
-    rows = read_rrd_summary(out / "recording.rrd").rows
+    summary = read_rrd_summary(out / "recording.rrd")
+    assert summary.has_blueprint
+    rows = summary.rows
     stamps = depth_stamps(WALK)
     n = len(stamps)
     # 3-D views at most 5 Hz of sensor time (PipelineConfig.viz_frame_rate_hz).

@@ -343,16 +343,17 @@ class _Run:
             return NullVisualizer()
         import hashlib
 
-        import rerun as rr
-
-        from vdga.viz import RerunVisualizer
-        from vdga.viz._layout import APPLICATION_ID
+        from vdga.viz import RerunVisualizer, open_recording_stream
 
         # One id per recording file: recordings of a study that share a name (s1/walk.bag,
-        # s2/walk.bag) must not merge when opened together in the viewer.
+        # s2/walk.bag) must not merge when opened together in the viewer. The stream carries
+        # vdga's blueprint (the viz area's layout).
         digest = hashlib.sha1(str(self.recording.resolve()).encode()).hexdigest()[:8]
-        stream = rr.RecordingStream(APPLICATION_ID, recording_id=f"{self.recording.stem}-{digest}")
-        stream.save(str(self.work / "recording.rrd"))
+        stream, _ = open_recording_stream(
+            save=self.work / "recording.rrd",
+            recording_name=self.recording.name,
+            recording_id=f"{self.recording.stem}-{digest}",
+        )
         self._rr_stream = stream
         return RerunVisualizer(stream)
 
