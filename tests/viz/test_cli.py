@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import rerun as rr
 
 from vdga.cli import main
 from vdga.viz import Paths, open_recording_stream, read_rrd_summary
@@ -92,7 +93,7 @@ def test_missing_viewer_binary_is_a_warning_and_the_file_is_still_written(tmp_pa
     rrd = tmp_path / "w.rrd"
     rec, setup = open_recording_stream(save=rrd, spawn=True, executable_name="no-such-rerun-viewer")
     assert not setup.spawned and "not found" in setup.warnings[0]
-    rec.log("x", __import__("rerun").Scalars(1.0))
+    rec.log("x", rr.Scalars(1.0))
     rec.disconnect()
     assert read_rrd_summary(rrd).rows["x"] == 1
 
@@ -102,3 +103,23 @@ def test_no_display_skips_the_viewer(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     _, setup = open_recording_stream(spawn=True)
     assert not setup.spawned and not setup.has_sink and "no display" in setup.warnings[0]
+
+
+def test_serve_hosts_the_web_viewer_and_still_saves(tmp_path):
+    import socket
+    import urllib.request
+
+    def free_port():
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    web, grpc = free_port(), free_port()
+    rrd = tmp_path / "served.rrd"
+    rec, setup = open_recording_stream(save=rrd, serve=True, web_port=web, grpc_port=grpc)
+    assert setup.served_url.startswith(f"http://127.0.0.1:{web}/?url=rerun+http://127.0.0.1:{grpc}")
+    with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
+        assert resp.status == 200 and b"rerun" in resp.read().lower()
+    rec.log("x", rr.Scalars(2.0))
+    rec.disconnect()
+    assert read_rrd_summary(rrd).rows["x"] == 1
