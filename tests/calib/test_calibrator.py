@@ -158,3 +158,23 @@ def test_config_validation():
     )
     assert _rot_err_deg(est.R_cam_imu_, seq.mount.R_cam_imu) < 0.2
     assert est.weights_ == (0.2, 5.0, 10.0)
+
+
+def test_pipeline_checks_before_solving(normal_seq, normal_det):
+    from dataclasses import replace
+
+    from vdga.calib import BoardDetections
+
+    seq, det = normal_seq, normal_det
+    args = (seq.imu_stamp_ns, seq.gyro, seq.accel, seq.quat, seq.target)
+    with pytest.raises(CalibrationError, match="no 5x6-corner checkerboard"):
+        calibrate_mount(BoardDetections(det.stamp_ns[:0], [], 50, (224, 171)), *args)
+    with pytest.raises(CalibrationError, match="only 5 of"):
+        calibrate_mount(BoardDetections(det.stamp_ns[:5], det.corners_px[:5], 50, (224, 171)),
+                        *args)  # fmt: skip
+    with pytest.raises(CalibrationError, match="no IMU samples"):
+        calibrate_mount(det, np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), None,
+                        seq.target)  # fmt: skip
+    with pytest.raises(CalibrationError, match="intrinsics are for 448x342"):
+        big = replace(seq.camera, width=448, height=342)
+        calibrate_mount(det, *args, camera=big)

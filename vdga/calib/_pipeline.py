@@ -194,6 +194,15 @@ def calibrate_mount(
         )
     if imu_stamp_ns is None or len(imu_stamp_ns) == 0:
         raise CalibrationError("no IMU samples: a camera-IMU calibration needs the /imu stream")
+    if (
+        camera is not None
+        and detections.image_size is not None
+        and detections.image_size != (camera.width, camera.height)
+    ):
+        raise CalibrationError(
+            f"the intrinsics are for {camera.width}x{camera.height} images but the frames are "
+            f"{detections.image_size[0]}x{detections.image_size[1]}"
+        )
     rms = None
     source = "given"
     t = time.perf_counter()
