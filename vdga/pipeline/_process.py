@@ -1,14 +1,16 @@
 """One streaming pass over one recording: ground per depth frame, gait per IMU sample.
 
 Order of work (memory stays constant in the number of depth frames, whose images are never
-kept; the IMU and FSR series are small and read whole up front):
+kept; the IMU and FSR series are small and kept whole):
 
-1. inventory of the streams; read IMU, FSR and (simulator) truth as arrays;
-2. depth pass: frames in small batches (orientation interpolated for a whole batch at once),
-   ground plane per frame with the IMU's gravity prior, world normal through the mount,
-   one ground.csv row per frame, Rerun logging;
+1. inventory of the streams; the simulator's truth (when present) read as arrays;
+2. one streaming pass over depth, IMU and FSR: the IMU and FSR samples are collected into
+   columns; depth frames wait in a short queue until the IMU covers them, then are estimated
+   in batches (orientation interpolated for a whole batch at once): ground plane per frame
+   with the IMU's gravity prior, world normal through the mount, one ground.csv row per frame,
+   the 3-D views to Rerun;
 3. gait: heel strikes from the FSR, phase labels, a phase model (given, or trained on the
-   first part of this walk and evaluated on the rest), gait.csv;
+   first part of this walk and evaluated on the rest), gait.csv; the series to Rerun;
 4. metrics against truth when the recording has it, figures, summary.json, config.yaml.
 """
 
@@ -52,9 +54,6 @@ class _Columns(FrameColumns):
 
     def last(self, name: str):
         return self._cols[name][self.n - 1]
-
-
-_UP_W = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass
