@@ -16,6 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csr_matrix
 
+try:  # scipy's C++ CSR x dense kernel (private module, stable for years): see _normals
+    from scipy.sparse._sparsetools import csr_matvecs as _csr_matvecs
+except ImportError:  # pragma: no cover - fall back to the public csr_matrix product
+    _csr_matvecs = None
+
 from vdga._errors import ConfigError
 from vdga.geometry import PinholeCamera
 from vdga.ground._config import GroundConfig
@@ -275,10 +280,20 @@ def _normals(keys, cen, grid: VoxelGrid):
         lut[cell_keys] = -1
     # Every row keeps its 27 slots; empty ones point at an extra all-zero row K (no boolean
     # compaction, and indptr is a plain range).
-    cols = np.where(nb < 0, k, nb).ravel()
+    cols = np.where(nb < 0, np.int32(k), nb).ravel()
     nnb = offsets.size
-    adj = csr_matrix((np.ones(cols.size), cols, np.arange(0, nnb * k + 1, nnb)), shape=(k, k + 1))
-    s = adj @ np.concatenate([mom, np.zeros((1, 10))])  # (K, 10)
+    if grid.ones.size < cols.size:
+        grid.ones = np.ones(2 * cols.size)
+    indptr = np.arange(0, nnb * k + 1, nnb, dtype=np.int32)
+    mom_ext = np.concatenate([mom, np.zeros((1, 10))])  # (K + 1, 10), C order
+    if _csr_matvecs is not None:
+        # scipy's own CSR kernel without csr_matrix's per-call format checks (~0.1 ms here,
+        # more than the product itself); the arrays are valid CSR by construction.
+        s = np.zeros((k, 10))
+        _csr_matvecs(k, k + 1, 10, indptr, cols, grid.ones[: cols.size], mom_ext.ravel(), s.ravel())
+    else:
+        adj = csr_matrix((grid.ones[: cols.size], cols, indptr), shape=(k, k + 1))
+        s = adj @ mom_ext  # (K, 10)
     cnt = s[:, 0]
     s = s[:, 1:] / cnt[:, None]
     e = s[:, :3]
