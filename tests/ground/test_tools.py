@@ -10,9 +10,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 
 
 def test_bench_ground_small(capsys):
-    import bench_ground
+    import os
 
-    assert bench_ground.main(["--frames", "2", "--repeats", "1", "--json"]) == 0
+    import open3d as o3d
+
+    # The bench pins every library to one thread; give the rest of the session its threads back.
+    env = {
+        k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    }
+    threads = o3d.utility.get_max_threads() if hasattr(o3d.utility, "get_max_threads") else None
+    try:
+        import bench_ground
+
+        assert bench_ground.main(["--frames", "2", "--repeats", "1", "--json"]) == 0
+    finally:
+        for k, v in env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        if threads is not None:
+            o3d.utility.set_max_threads(threads)
     res = json.loads(capsys.readouterr().out)
     assert [r["size"] for r in res] == ["224x171", "640x480"]
     for r in res:
