@@ -101,6 +101,10 @@ def test_summary_reports_counts_truth_metrics_and_the_honest_model(full):
         assert honest["n"] == m["test_samples"] - honest["n_missing"]
         assert 0.0 <= honest["rmse"] <= 50.0
         assert "thesis_pct" in m["by_features"][name]
+        assert m["by_features"][name]["honest_tracked_pct"]["n"] == honest["n"]
+        nxt = m["by_features"][name]["next_strike_error_ms"]
+        assert set(nxt) == {"0.1s_before", "0.3s_before", "0.5s_before"}
+        assert all(v["n"] >= 1 for v in nxt.values())
     assert s["skipped"] == []
     assert s["timing"]["frames_per_s"] > 0
     assert set(s["timing"]["ms_per_frame_by_stage"]) >= {"ground", "viz", "read"}

@@ -84,7 +84,15 @@ def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
 def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     from functools import partial
 
-    from vdga.gait import FeatureSpec, PhasorRegressor, fit_phase_model, predict_walk, run_protocol
+    from vdga.gait import (
+        FeatureSpec,
+        PhasorRegressor,
+        TrackerConfig,
+        evaluate_strike_prediction,
+        fit_phase_model,
+        predict_walk,
+        run_protocol,
+    )
 
     cfg = run.config
     pc = cfg.pipeline
@@ -119,7 +127,8 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     walk = _walk(run, ground, out.get("heel_strikes_ns"))
     report: dict[str, Any] = {
         "protocol": "honest: the first part of the walk trains, the rest (after a gap) tests",
-        "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2)",
+        "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2); "
+        "tracked: the gait area's phase-locked loop on it",
         "train_until_s": float((t_split - t[0]) / 1e9),
         "test_from_s": float((t_split + gap_ns - t[0]) / 1e9),
         "train_strides": int(strides_train),
@@ -130,22 +139,47 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     }
     errors_hist: dict[str, np.ndarray] = {}
     main_phase = None
+    # Heel-strike prediction is scored against the true strikes when the recording has them,
+    # else against the FSR's; only strikes inside the test part count.
+    truth = run.truth
+    strikes = (
+        np.asarray(truth.heel_strike_ns, dtype=np.int64)
+        if truth is not None and truth.heel_strike_ns is not None
+        else out.get("heel_strikes_ns")
+    )
+    t_test0 = t_split + gap_ns
     for name in wanted:
-        fit = partial(fit_phase_model, features=name, regressor=PhasorRegressor(), config=cfg.gait)
+        # Fitted with the gait area's phase-locked loop: `phase` is the raw regression (the
+        # dissertation's estimate, also the gait.csv column), the tracked phase and cadence
+        # give the next heel strike.
+        fit = partial(
+            fit_phase_model, features=name, regressor=PhasorRegressor(), config=cfg.gait,
+            tracker=TrackerConfig(),
+        )  # fmt: skip
         entry: dict[str, Any] = {}
         try:
             model = fit([walk], [train])
-            phase = predict_walk(model, walk)["phase"]
+            pred = predict_walk(model, walk)
+            phase = pred["raw_phase"]
             entry["honest_pct"], e = _errors(phase_ref, phase, test)
             errors_hist[name] = e
+            entry["honest_tracked_pct"], _ = _errors(phase_ref, pred["phase"], test)
         except VdgaError as exc:
             report["by_features"][name] = f"not computed: {exc}"
             continue
+        if strikes is not None and strikes.size:
+            sel = t >= t_test0
+            hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t[-1])]
+            if hs.size and sel.sum() > 1:
+                pr = evaluate_strike_prediction(
+                    t[sel], pred["phase"][sel], pred["cadence_hz"][sel], hs
+                )
+                entry["next_strike_error_ms"] = {f"{h:g}s_before": v for h, v in pr.items()}
         try:
             # The dissertation's protocol on the same walk (random 60/30 sample split).
             entry["thesis_pct"] = run_protocol(
                 [walk], protocol="thesis", fit=fit, config=cfg.gait
-            ).errors.as_percent()
+            ).raw_errors.as_percent()
         except VdgaError as exc:
             entry["thesis_pct"] = f"not computed: {exc}"
         report["by_features"][name] = entry

@@ -96,8 +96,22 @@ def format_summary(summary: dict, out_dir: object = None) -> str:
             for name, e in (st.get("by_features") or {}).items():
                 if isinstance(e, dict):
                     lines.append(f"    {name:<11} honest  {_pct(e.get('honest_pct'))}")
+                    if "honest_tracked_pct" in e:
+                        lines.append(f"    {'':<11} tracked {_pct(e.get('honest_tracked_pct'))}")
                     if "thesis_pct" in e:
                         lines.append(f"    {'':<11} thesis  {_pct(e.get('thesis_pct'))}")
+                    nx = e.get("next_strike_error_ms") or {}
+                    if nx:
+                        parts = [
+                            f"{h.removesuffix('_before')} {_num(v.get('median_abs_ms'), '.0f', ' ms')}"
+                            for h, v in nx.items()
+                            if isinstance(v, dict)
+                        ]
+                        lines.append(
+                            f"    {'':<11} next heel strike, median |error| at "
+                            + ", ".join(parts)
+                            + " before it"
+                        )
         pm = ga.get("phase_model")
         if pm:
             lines.append(
