@@ -1,1 +1,42 @@
-"""vdga.impedance"""
+"""Ankle mechanical impedance (dissertation ch. 2-5).
+
+Estimators of one family (:class:`ImpedanceEstimator`, ``estimate(angle_rad, torque_nm, *,
+rate_hz) -> self``):
+
+- :class:`SecondOrderImpedance`: parametric ``torque = I q'' + B q' + K q + c`` by least
+  squares on pre-filtered signals (ch. 3.4, 4.4), with ch. 4's residual outlier rejection;
+- :class:`IrfImpedance`: non-parametric two-sided impulse response function by least
+  squares on lagged angles; K is its static gain, B and I its moments;
+- :class:`EnsembleTimeVaryingImpedance`: K(t), B(t), I(t) over an ensemble of event-aligned
+  trials, by ensemble least squares per time bin (ch. 5).
+
+:func:`simulate_ankle` and :func:`simulate_ankle_ensemble` generate records with known
+impedance for tests and examples.
+"""
+
+from vdga.impedance._base import ImpedanceEstimator, derivatives, prefilter, vaf_percent
+from vdga.impedance._irf import IrfImpedance
+from vdga.impedance._parametric import SecondOrderImpedance
+from vdga.impedance._sim import (
+    AnkleEnsemble,
+    AnkleRecord,
+    simulate_ankle,
+    simulate_ankle_ensemble,
+    stance_stiffness_profile,
+)
+from vdga.impedance._timevarying import EnsembleTimeVaryingImpedance
+
+__all__ = [
+    "AnkleEnsemble",
+    "AnkleRecord",
+    "EnsembleTimeVaryingImpedance",
+    "ImpedanceEstimator",
+    "IrfImpedance",
+    "SecondOrderImpedance",
+    "derivatives",
+    "prefilter",
+    "simulate_ankle",
+    "simulate_ankle_ensemble",
+    "stance_stiffness_profile",
+    "vaf_percent",
+]
