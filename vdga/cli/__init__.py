@@ -45,13 +45,14 @@ def _register() -> None:
         _calibrate,
         _gait,
         _ground,
+        _impedance,
         _info,
         _process,
         _simulate,
         _view,
     )
 
-    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench):
+    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench, _impedance):
         mod.register(app)
 
 
