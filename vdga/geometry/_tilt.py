@@ -1,0 +1,319 @@
+"""Removal of a slowly varying tilt (inclination) bias from a fused IMU orientation.
+
+A magnetometer-aided fusion such as the BNO055's reports ``R_WS_meas = R_delta(t) R_WS_true``
+with a tilt ``R_delta`` of a few degrees about the world's horizontal axes that drifts over
+tens of seconds (dissertation Table 4). The accelerometer reveals it: over whole strides of
+walking the world acceleration averages to ~0, so the low-passed world specific force
+``L[R_WS_meas a_S]`` must be ``g e_z``; its horizontal part is ``g (theta_y, -theta_x)`` for
+a small tilt ``theta`` plus the accelerometer's own bias seen through the orientation. No
+assumption on the ground is made (the floor's slope never enters), so ramps and stairs keep
+their slope.
+
+Model, solved by linear least squares (re-linearised twice, so the small-angle step does not
+limit the accuracy)::
+
+    L[R_c(t) (a_S(t) - b_S)]_xy = 0,   R_c(t) = R_delta(t)^-1 R_WS_meas(t)
+    R_delta(t) = exp([theta_x(t), theta_y(t), 0]^),  theta piecewise linear on knots
+
+with ``L`` a Gaussian low-pass (it removes the stride's periodic accelerations; the tilt is
+*modelled through* ``L`` rather than read off ``L``'s output, so the low-pass does not blur
+the tilt's own variation), a second-difference penalty on ``theta`` and a ridge prior on the
+constant accelerometer bias ``b_S``. Samples where the walking heading turns (a turn's
+centripetal acceleration is a real horizontal acceleration, not tilt) are down-weighted.
+Yaw is unobservable here and left untouched.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+from vdga._errors import InputError
+from vdga.base import Estimator, check_is_fitted
+from vdga.conventions import GRAVITY_M_S2, NS_PER_S
+
+__all__ = ["TiltBiasCorrector"]
+
+
+def _lowpass(x: np.ndarray, sigma_samples: float) -> np.ndarray:
+    """Gaussian low-pass along axis 0, normalised at the ends (no zero padding bias)."""
+    y = gaussian_filter1d(x, sigma_samples, axis=0, mode="constant")
+    n = gaussian_filter1d(np.ones(x.shape[0]), sigma_samples, mode="constant")
+    return y / n.reshape((-1,) + (1,) * (x.ndim - 1))
+
+
+def _hat_basis(t_s: np.ndarray, knots_s: np.ndarray) -> np.ndarray:
+    """Piecewise-linear (hat) basis, shape (N, K): theta(t) = B @ coefficients."""
+    k = knots_s.size
+    j = np.clip(np.searchsorted(knots_s, t_s, side="right") - 1, 0, k - 2)
+    u = np.clip((t_s - knots_s[j]) / (knots_s[j + 1] - knots_s[j]), 0.0, 1.0)
+    B = np.zeros((t_s.size, k))
+    rows = np.arange(t_s.size)
+    B[rows, j] = 1.0 - u
+    B[rows, j + 1] = u
+    return B
+
+
+def _tilt_rotation(theta_xy: np.ndarray) -> Rotation:
+    return Rotation.from_rotvec(np.column_stack([theta_xy, np.zeros(len(theta_xy))]))
+
+
+class TiltBiasCorrector(Estimator):
+    """Estimate and remove a slowly varying tilt bias of a fused IMU orientation ``R_WS``.
+
+    Parameters
+    ----------
+    lowpass_sigma_s : float
+        Standard deviation of the Gaussian low-pass ``L`` applied to the world specific force,
+        seconds. It must span strides (the stride's accelerations at >= 0.7 Hz are attenuated
+        by ``exp(-2 pi^2 sigma^2 f^2)``); 2 s measured best on simulated walks.
+    knot_spacing_s : float
+        Spacing of the tilt's piecewise-linear knots, seconds (the tilt may change this fast).
+    smoothness : float
+        Weight of the second-difference penalty on the tilt knots (larger = smoother tilt).
+    accel_bias_prior : float
+        Weight of the ridge prior pulling the accelerometer bias ``b_S`` to 0; ``None``
+        disables bias estimation (``b_S = 0``). On straight walks the bias is barely
+        observable (only turns separate it from tilt), so the prior keeps it small.
+    turn_rate_scale_rad_s : float
+        Samples are weighted by ``1 / (1 + (w / scale)^2)`` with ``w`` the low-passed rate of
+        change of the walking heading (the heading of S's y axis, the shank's sagittal
+        rotation axis), rad/s: turns carry real centripetal acceleration.
+    causal : bool
+        False: one non-causal (centred) fit over the whole series (offline processing).
+        True: a live variant: every ``update_s`` the tilt is refitted on the last
+        ``history_s`` of data only, and its value at the window's end is held until the next
+        update (no future samples are used; the first ``history_s`` uses what exists).
+    update_s : float
+        Causal variant: update interval, seconds.
+    history_s : float
+        Causal variant: length of the trailing window, seconds.
+    min_duration_s : float
+        Shortest series accepted by :meth:`fit`, seconds.
+
+    Attributes
+    ----------
+    knot_ns_ : ndarray, shape (K,), int64
+        Instants at which the tilt is given (IMU clock, ns): the knots (centred) or the update
+        instants (causal).
+    tilt_rad_ : ndarray, shape (K, 2)
+        Tilt ``R_delta`` as a rotation vector about world x and y, radians, at ``knot_ns_``.
+    accel_bias_m_s2_ : ndarray, shape (3,)
+        Estimated accelerometer bias in S, m/s^2 (the last window's, causal).
+    tilt_rms_deg_ : float
+        RMS tilt magnitude over the knots, degrees.
+    n_samples_ : int
+        Finite IMU samples used.
+    """
+
+    def __init__(
+        self,
+        *,
+        lowpass_sigma_s: float = 2.0,
+        knot_spacing_s: float = 5.0,
+        smoothness: float = 1.0,
+        accel_bias_prior: float | None = 1.0,
+        turn_rate_scale_rad_s: float = 0.05,
+        causal: bool = False,
+        update_s: float = 1.0,
+        history_s: float = 20.0,
+        min_duration_s: float = 4.0,
+    ) -> None:
+        self.lowpass_sigma_s = lowpass_sigma_s
+        self.knot_spacing_s = knot_spacing_s
+        self.smoothness = smoothness
+        self.accel_bias_prior = accel_bias_prior
+        self.turn_rate_scale_rad_s = turn_rate_scale_rad_s
+        self.causal = causal
+        self.update_s = update_s
+        self.history_s = history_s
+        self.min_duration_s = min_duration_s
+
+    # ------------------------------------------------------------------ validation
+    def _check_settings(self) -> None:
+        for name in ("lowpass_sigma_s", "knot_spacing_s", "update_s", "history_s"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be a positive number, got {v!r}")
+        if not (np.isfinite(self.smoothness) and self.smoothness >= 0):
+            raise InputError(f"smoothness must be >= 0, got {self.smoothness!r}")
+        if self.accel_bias_prior is not None and not (
+            np.isfinite(self.accel_bias_prior) and self.accel_bias_prior > 0
+        ):
+            raise InputError(f"accel_bias_prior must be > 0 or None, got {self.accel_bias_prior!r}")
+
+    @staticmethod
+    def _clean(stamp_ns, quat_xyzw, accel_m_s2=None):
+        t = np.asarray(stamp_ns)
+        q = np.asarray(quat_xyzw, dtype=np.float64)
+        if t.ndim != 1 or q.shape != (t.size, 4):
+            raise InputError(f"need stamps (N,) and quaternions (N, 4), got {t.shape} and {q.shape}")
+        if t.dtype.kind not in "iu":
+            raise InputError(f"stamps must be integer nanoseconds, got dtype {t.dtype}")
+        ok = np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 1e-9)
+        a = None
+        if accel_m_s2 is not None:
+            a = np.asarray(accel_m_s2, dtype=np.float64)
+            if a.shape != (t.size, 3):
+                raise InputError(f"need accelerations (N, 3) with N = {t.size}, got {a.shape}")
+            ok &= np.all(np.isfinite(a), axis=1)
+        order = np.argsort(t, kind="stable")
+        order = order[ok[order]]
+        t = t[order].astype(np.int64)
+        keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
+        return t[keep], q[order][keep], (a[order][keep] if a is not None else None)
+
+    # ------------------------------------------------------------------ core fit
+    def _solve(self, t_s, R_meas: Rotation, a, fs_hz, b0):
+        """One centred fit on a series: knots (K,) s, tilt (K, 2) rad, bias (3,)."""
+        n = t_s.size
+        span = t_s[-1] - t_s[0]
+        nk = max(2, int(np.ceil(span / self.knot_spacing_s)) + 1)
+        knots = np.linspace(t_s[0], t_s[-1], nk)
+        B = _hat_basis(t_s, knots)
+        sig = self.lowpass_sigma_s * fs_hz
+        LB = _lowpass(B, sig)
+        est_b = self.accel_bias_prior is not None
+        theta = np.zeros((nk, 2))
+        b = np.array(b0, dtype=float) if est_b else np.zeros(3)
+        # The equations are decimated to ~10 Hz after the low-pass: neighbours are redundant.
+        step = max(1, int(round(fs_hz / 10.0)))
+        s = slice(None, None, step)
+        D = np.diff(np.eye(nk), 2, axis=0)
+        g = GRAVITY_M_S2
+        for _ in range(3):
+            R_c = _tilt_rotation(B @ theta).inv() * R_meas
+            M = R_c.as_matrix()  # (N, 3, 3)
+            m = np.einsum("nij,nj->ni", M, a - b)
+            Lm = _lowpass(m[:, :2], sig)
+            LR = _lowpass(M[:, :2, :].reshape(n, 6), sig).reshape(n, 2, 3)
+            # Heading of S's y axis (the sagittal rotation axis) in W; its rate marks turns.
+            head = np.unwrap(np.arctan2(M[:, 1, 1], M[:, 0, 1]))
+            w_rate = np.gradient(_lowpass(head, sig), t_s)
+            w = 1.0 / (1.0 + (w_rate / self.turn_rate_scale_rad_s) ** 2)
+            rw = np.sqrt(np.concatenate([w[s], w[s]]))
+            nz = LB[s].shape[0]
+            Z = np.zeros((nz, nk))
+            Zb = np.zeros((nz, 3))
+            # Small rotation d about x, y of the corrected frame: L[m]_xy changes by
+            # g (-d_y, d_x) ... so the residual L[m] = g (d_y, -d_x) + L[R_c]_xy db.
+            Ax = np.hstack([Z, g * LB[s], LR[s, 0, :] if est_b else Zb])
+            Ay = np.hstack([-g * LB[s], Z, LR[s, 1, :] if est_b else Zb])
+            A = np.vstack([Ax, Ay]) * rw[:, None]
+            y = np.concatenate([Lm[s, 0], Lm[s, 1]]) * rw
+            reg = [
+                np.hstack([self.smoothness * g * D, np.zeros_like(D), np.zeros((len(D), 3))]),
+                np.hstack([np.zeros_like(D), self.smoothness * g * D, np.zeros((len(D), 3))]),
+                # A tiny ridge keeps knots inside long down-weighted turns determined.
+                np.hstack([1e-3 * g * np.eye(2 * nk), np.zeros((2 * nk, 3))]),
+                np.hstack([np.zeros((3, 2 * nk)), (self.accel_bias_prior or 1.0) * np.eye(3)]),
+            ]
+            R_ = np.vstack(reg)
+            # Regularise the total (theta + step, b + step), not the step.
+            x0 = np.concatenate([theta[:, 0], theta[:, 1], b])
+            rhs_reg = -R_ @ x0
+            sol = np.linalg.lstsq(np.vstack([A, R_]), np.concatenate([y, rhs_reg]), rcond=None)[0]
+            theta += np.column_stack([sol[:nk], sol[nk : 2 * nk]])
+            if est_b:
+                b += sol[2 * nk :]
+        return knots, theta, b
+
+    def fit(self, stamp_ns, quat_xyzw, accel_m_s2) -> TiltBiasCorrector:
+        """Estimate the tilt bias from a whole IMU series.
+
+        Parameters
+        ----------
+        stamp_ns : ndarray, shape (N,), int64
+            IMU stamps, nanoseconds (any order; non-finite rows and repeated stamps dropped).
+        quat_xyzw : ndarray, shape (N, 4)
+            Measured orientation ``R_WS`` (S into W, ENU), (x, y, z, w).
+        accel_m_s2 : ndarray, shape (N, 3)
+            Specific force in S, m/s^2 (+g up at rest).
+
+        Returns
+        -------
+        self
+        """
+        self._check_settings()
+        t, q, a = self._clean(stamp_ns, quat_xyzw, accel_m_s2)
+        if t.size < 10:
+            raise InputError(f"need at least 10 finite IMU samples, got {t.size}")
+        t_s = (t - t[0]) / NS_PER_S
+        if t_s[-1] < self.min_duration_s:
+            raise InputError(
+                f"IMU series too short: {t_s[-1]:.2f} s < min_duration_s = {self.min_duration_s} s"
+            )
+        fs = 1.0 / float(np.median(np.diff(t_s)))
+        R_meas = Rotation.from_quat(q)
+        if not self.causal:
+            knots, theta, b = self._solve(t_s, R_meas, a, fs, np.zeros(3))
+            self.knot_ns_ = t[0] + np.round(knots * NS_PER_S).astype(np.int64)
+            self.tilt_rad_ = theta
+        else:
+            ups = np.arange(min(self.min_duration_s, t_s[-1]), t_s[-1] + 1e-9, self.update_s)
+            thetas = []
+            b = np.zeros(3)
+            for u in ups:
+                sel = (t_s > u - self.history_s) & (t_s <= u)
+                knots, theta, b = self._solve(t_s[sel], R_meas[sel], a[sel], fs, b)
+                thetas.append(theta[-1])
+            # Before the first update: the first estimate (from the first seconds) holds.
+            self.knot_ns_ = t[0] + np.round(ups * NS_PER_S).astype(np.int64)
+            self.tilt_rad_ = np.asarray(thetas)
+        self.accel_bias_m_s2_ = b
+        self.tilt_rms_deg_ = float(
+            np.degrees(np.sqrt(np.mean(np.sum(self.tilt_rad_**2, axis=1))))
+        )
+        self.n_samples_ = int(t.size)
+        return self
+
+    def tilt_at(self, query_ns) -> np.ndarray:
+        """Tilt ``R_delta`` at query stamps as a rotation vector about world x, y.
+
+        Parameters
+        ----------
+        query_ns : ndarray, shape (Q,), int64
+            Stamps (IMU clock), nanoseconds; clamped to the fitted range.
+
+        Returns
+        -------
+        ndarray, shape (Q, 2)
+            Radians.
+        """
+        check_is_fitted(self, "tilt_rad_")
+        qn = np.atleast_1d(np.asarray(query_ns))
+        if qn.dtype.kind not in "iu":
+            raise InputError(f"query stamps must be integer nanoseconds, got dtype {qn.dtype}")
+        rel = (qn.astype(np.int64) - self.knot_ns_[0]).astype(np.float64)
+        kn = (self.knot_ns_ - self.knot_ns_[0]).astype(np.float64)
+        if self.causal:
+            # Zero-order hold: an instant only sees updates at or before it.
+            j = np.clip(np.searchsorted(kn, rel, side="right") - 1, 0, kn.size - 1)
+            return self.tilt_rad_[j]
+        return np.column_stack([np.interp(rel, kn, self.tilt_rad_[:, k]) for k in range(2)])
+
+    def correct(self, stamp_ns, quat_xyzw) -> np.ndarray:
+        """Remove the fitted tilt: ``R_WS_corr = R_delta(t)^-1 R_WS_meas``.
+
+        Parameters
+        ----------
+        stamp_ns : ndarray, shape (N,), int64
+            Stamps of the orientations (IMU clock), nanoseconds.
+        quat_xyzw : ndarray, shape (N, 4)
+            Measured ``R_WS``, (x, y, z, w).
+
+        Returns
+        -------
+        ndarray, shape (N, 4)
+            Corrected ``R_WS`` (x, y, z, w), same order as the input.
+        """
+        check_is_fitted(self, "tilt_rad_")
+        t = np.asarray(stamp_ns)
+        q = np.asarray(quat_xyzw, dtype=np.float64)
+        if t.ndim != 1 or q.shape != (t.size, 4):
+            raise InputError(f"need stamps (N,) and quaternions (N, 4), got {t.shape} and {q.shape}")
+        if not np.all(np.isfinite(q)) or np.any(np.linalg.norm(q, axis=1) < 1e-9):
+            raise InputError("quaternions must be finite and nonzero")
+        R_d = _tilt_rotation(self.tilt_at(t))
+        return (R_d.inv() * Rotation.from_quat(q)).as_quat()
