@@ -1,0 +1,168 @@
+#!/usr/bin/env python
+"""Accuracy of vdga.impedance on simulated ankles and its numbers on the reklab_ankle records.
+
+1. Synthetic recovery: 20 s position-perturbation records (``simulate_ankle``) with known K,
+   B, I over a grid of stiffness (60, 120, 185 N m/rad, the reklab range) and torque noise
+   (0.1, 0.5, 2 N m); median absolute percentage error over seeds of K, B, I for the
+   parametric fit (``SecondOrderImpedance``) and the IRF (``IrfImpedance``).
+2. Time-varying: K(t) across a simulated stance (``simulate_ankle_ensemble``, known profile
+   40-300 N m/rad) by ensemble least squares, RMSE against the truth vs the number of trials.
+3. Real data (../shared/data/reklab_ankle, skipped if absent): K, B, I, %VAF per record for
+   both estimators next to the README's sanity fit, plus the spread of K over 2 s windows with
+   25 % overlap (the windowing of dissertation 3.4).
+
+    .venv/bin/python tools/eval_impedance.py            # ~20 s
+    .venv/bin/python tools/eval_impedance.py --quick --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from vdga.impedance import (
+    EnsembleTimeVaryingImpedance,
+    IrfImpedance,
+    SecondOrderImpedance,
+    simulate_ankle,
+    simulate_ankle_ensemble,
+)
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "reklab_ankle"
+RECORDS = ("z_pf", "z_pf2", "z_df", "z_df2", "z_df3")
+README = {  # README sanity fit: K, B, I (negated: torque and angle have opposite signs), VAF
+    "z_pf": (106.0, 0.251, 0.0191, 57.6),
+    "z_pf2": (183.4, 0.875, 0.0174, 68.1),
+    "z_df": (104.5, 1.132, 0.0169, 84.1),
+    "z_df2": (60.0, 0.699, 0.0144, 92.6),
+    "z_df3": (158.6, 1.253, 0.0138, 86.0),
+}
+
+
+def _pct(est, true):
+    return 100.0 * abs(est - true) / abs(true)
+
+
+def synthetic(seeds: int, duration_s: float) -> list[dict]:
+    rows = []
+    for k in (60.0, 120.0, 185.0):
+        for noise in (0.1, 0.5, 2.0):
+            errs = {m: [] for m in ("parametric", "irf")}
+            vafs = {m: [] for m in ("parametric", "irf")}
+            for seed in range(seeds):
+                rec = simulate_ankle(stiffness_nm_per_rad=k, damping_nms_per_rad=0.8,
+                                     inertia_kgm2=0.015, duration_s=duration_s,
+                                     torque_noise_nm=noise, random_state=seed)  # fmt: skip
+                for name, est in (("parametric", SecondOrderImpedance()), ("irf", IrfImpedance())):
+                    est.estimate(rec.angle_rad, rec.torque_nm, rate_hz=rec.rate_hz)
+                    errs[name].append((_pct(est.stiffness_nm_per_rad_, k),
+                                       _pct(est.damping_nms_per_rad_, 0.8),
+                                       _pct(est.inertia_kgm2_, 0.015)))  # fmt: skip
+                    vafs[name].append(est.vaf_)
+            for name in errs:
+                med = np.median(np.asarray(errs[name]), axis=0)
+                rows.append({"model": name, "K_true": k, "noise_nm": noise,
+                             "K_err_pct": med[0], "B_err_pct": med[1], "I_err_pct": med[2],
+                             "vaf": float(np.median(vafs[name]))})  # fmt: skip
+    return rows
+
+
+def time_varying(trial_counts) -> list[dict]:
+    rows = []
+    for n in trial_counts:
+        ens = simulate_ankle_ensemble(n_trials=n, random_state=1)
+        est = EnsembleTimeVaryingImpedance().estimate(
+            ens.angle_rad, ens.torque_nm, rate_hz=ens.rate_hz
+        )
+        idx = np.round(est.time_s_ * ens.rate_hz).astype(int)
+        err = (est.stiffness_nm_per_rad_ - ens.stiffness_nm_per_rad[idx])[1:-1]
+        b_err = est.damping_nms_per_rad_[1:-1] - ens.damping_nms_per_rad
+        rows.append({"trials": n, "bins": int(est.time_s_.size),
+                     "K_rmse": float(np.sqrt(np.mean(err**2))),
+                     "K_max_err": float(np.abs(err).max()),
+                     "K_peak": float(ens.stiffness_nm_per_rad.max()),
+                     "B_rmse": float(np.sqrt(np.mean(b_err**2))),
+                     "median_vaf": float(np.median(est.vaf_))})  # fmt: skip
+    return rows
+
+
+def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
+    rows = []
+    for name in RECORDS:
+        path = DATA / f"{name}.npz"
+        if not path.exists():
+            return []
+        with np.load(path, allow_pickle=False) as d:
+            q, tq, t = d["position_rad"], d["torque_nm"], d["t"]
+        rate = 1.0 / float(np.median(np.diff(t)))
+        row = {"record": name, "readme": README[name]}
+        for label, est in (("parametric", SecondOrderImpedance()),
+                           ("parametric_outlier2.5", SecondOrderImpedance(outlier_sd=2.5)),
+                           ("parametric_savgol", SecondOrderImpedance(derivative="savgol")),
+                           ("irf", IrfImpedance())):  # fmt: skip
+            est.estimate(q, tq, rate_hz=rate)
+            row[label] = (-est.stiffness_nm_per_rad_, -est.damping_nms_per_rad_,
+                          -est.inertia_kgm2_, est.vaf_)  # fmt: skip
+        # Windowed K (dissertation 3.4: 2 s windows, 25 % overlap).
+        w = round(window_s * rate)
+        step = round(w * (1 - overlap))
+        ks = [-SecondOrderImpedance().estimate(q[i : i + w], tq[i : i + w], rate_hz=rate)
+              .stiffness_nm_per_rad_ for i in range(0, q.size - w + 1, step)]  # fmt: skip
+        row["window_K"] = (float(np.median(ks)), *np.percentile(ks, [25, 75]).tolist(), len(ks))
+        rows.append(row)
+    return rows
+
+
+def _print(syn, tv, rl) -> None:
+    print("## Synthetic recovery (median |error| %, 20 s records)\n")
+    print("| model | K true | noise N m | K err % | B err % | I err % | VAF % |")
+    print("|---|---|---|---|---|---|---|")
+    for r in syn:
+        print(f"| {r['model']} | {r['K_true']:g} | {r['noise_nm']:g} | {r['K_err_pct']:.2f} | "
+              f"{r['B_err_pct']:.2f} | {r['I_err_pct']:.2f} | {r['vaf']:.1f} |")  # fmt: skip
+    print("\n## Time-varying K(t) (profile 40-300 N m/rad, 0.72 s stance, 500 Hz)\n")
+    print("| trials | bins | K RMSE N m/rad | K max err | B RMSE N m s/rad | median VAF % |")
+    print("|---|---|---|---|---|---|")
+    for r in tv:
+        print(f"| {r['trials']} | {r['bins']} | {r['K_rmse']:.2f} | {r['K_max_err']:.2f} | "
+              f"{r['B_rmse']:.3f} | {r['median_vaf']:.1f} |")  # fmt: skip
+    if not rl:
+        print("\n(reklab_ankle data absent: real-data table skipped)")
+        return
+    print("\n## reklab_ankle (signs flipped: torque is anti-correlated with angle)\n")
+    print("| record | README K / B / I / VAF | parametric | + outliers 2.5 SD | savgol | IRF | "
+          "2 s windows: K median [IQR] (n) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+
+    def f(v):
+        return f"{v[0]:.1f} / {v[1]:.3f} / {v[2]:.4f} / {v[3]:.1f}"
+
+    for r in rl:
+        wk = r["window_K"]
+        print(f"| {r['record']} | {f(r['readme'])} | {f(r['parametric'])} | "
+              f"{f(r['parametric_outlier2.5'])} | {f(r['parametric_savgol'])} | {f(r['irf'])} | "
+              f"{wk[0]:.1f} [{wk[1]:.1f}, {wk[2]:.1f}] ({wk[3]}) |")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="1 seed, 5 s records, fewer trials")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    args = ap.parse_args(argv)
+    seeds, dur, trials = (1, 5.0, (20,)) if args.quick else (5, 20.0, (20, 60, 100))
+    syn = synthetic(seeds, dur)
+    tv = time_varying(trials)
+    rl = real()
+    if args.json:
+        print(json.dumps({"synthetic": syn, "time_varying": tv, "real": rl}, indent=1))
+    else:
+        _print(syn, tv, rl)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
