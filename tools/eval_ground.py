@@ -63,8 +63,9 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def run(path: Path, config=None) -> dict:
-    """ground_table of a recording plus the truth at each depth frame."""
+def run(path: Path, config=None, tilt_correction: bool = True) -> dict:
+    """ground_table of a recording plus the truth at each depth frame (and, with
+    ``tilt_correction``, the world normals through the tilt-corrected IMU orientation)."""
     from vdga.cli._ground import ground_table
     from vdga.io import open_recording, read_mount
 
@@ -72,6 +73,7 @@ def run(path: Path, config=None) -> dict:
     with open_recording(path) as rec:
         tab = ground_table(rec, mount, config)
         truth = rec.read_truth()
+        imu = rec.read_imu() if tilt_correction else None
     st = tab["stamp_ns"]
     T_idx = np.searchsorted(truth.camera_pose.stamp_ns, st)
     T_wc = truth.camera_pose.values[np.clip(T_idx, 0, len(truth.camera_pose.stamp_ns) - 1)]
@@ -93,6 +95,19 @@ def run(path: Path, config=None) -> dict:
     )
     # The IMU's own error: the true camera-frame normal rotated by the IMU-derived R_WC.
     n_w_imu_of_true = np.einsum("nij,nj->ni", tab["R_world_cam"], n_c_true)
+    extra = {}
+    if imu is not None:
+        # IMU tilt-bias correction (vdga.geometry.TiltBiasCorrector) on the whole IMU series,
+        # then the same R_WC = R_WS(t + timeshift) R_SC with the corrected orientation.
+        from vdga.geometry import TiltBiasCorrector, camera_orientation
+
+        for name, causal in (("tilt", False), ("tilt_causal", True)):
+            corr = TiltBiasCorrector(causal=causal).fit(imu.stamp_ns, imu.quat_xyzw, imu.accel_m_s2)
+            q_corr = corr.correct(imu.stamp_ns, imu.quat_xyzw)
+            R_wc_c, _ = camera_orientation(imu.stamp_ns, q_corr, st, mount)
+            M = R_wc_c.as_matrix()
+            extra[f"normal_w_{name}"] = np.einsum("nij,nj->ni", M, tab["normal_c"])
+            extra[f"imu_err_deg_{name}"] = angle_deg(np.einsum("nij,nj->ni", M, n_c_true), n_w_true)
     # Gait phase at each frame (truth on the IMU clock: camera stamp + timeshift).
     phase = None
     if truth.gait_phase is not None:
@@ -111,6 +126,7 @@ def run(path: Path, config=None) -> dict:
         "T_wc_true": T_wc,
         "imu_err_deg": angle_deg(n_w_imu_of_true, n_w_true),
         "phase": phase,
+        **extra,
     }
 
 
@@ -169,6 +185,15 @@ def metrics(r: dict) -> dict:
         "camera_normal_err_deg": stats(e_c[sel]),
         "world_normal_err_deg": stats(e_w[sel]),
         "imu_orientation_err_deg": stats(r["imu_err_deg"][sel]),
+        **{
+            f"{k}_{name}": stats(v[sel])
+            for name in ("tilt", "tilt_causal")
+            if f"normal_w_{name}" in r
+            for k, v in (
+                ("world_normal_err_deg", angle_deg(r[f"normal_w_{name}"], r["n_w_true"])),
+                ("imu_orientation_err_deg", r[f"imu_err_deg_{name}"]),
+            )
+        },
         "height_err_mm": stats(1e3 * e_h[sel]),
         "ms": stats(r["ms"]),
     }
@@ -298,6 +323,22 @@ def table4(runs: list[dict]) -> list[dict]:
     return rows
 
 
+def print_tilt(terrain: str, cname: str, m: dict) -> None:
+    """One line: world-normal error without / with the IMU tilt-bias correction."""
+    if "world_normal_err_deg_tilt" not in m:
+        return
+    w = m["world_normal_err_deg"]
+    parts = [
+        f"  tilt {terrain:10s} {cname:12s} world err med/p95 raw {w['median']:.3f}/{w['p95']:.3f}"
+    ]
+    for name in ("tilt", "tilt_causal"):
+        c, i = m[f"world_normal_err_deg_{name}"], m[f"imu_orientation_err_deg_{name}"]
+        parts.append(
+            f"{name} {c['median']:.3f}/{c['p95']:.3f} (IMU alone {i['median']:.3f}/{i['p95']:.3f})"
+        )
+    print(" | ".join(parts), flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
@@ -322,6 +363,13 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--dissertation", action="store_true", help="also evaluate GroundConfig.dissertation()"
     )
+    ap.add_argument(
+        "--tilt-correction",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also report world-frame errors through the tilt-corrected IMU orientation "
+        "(vdga.geometry.TiltBiasCorrector, centred and causal)",
+    )
     a = ap.parse_args(argv)
     a.work.mkdir(parents=True, exist_ok=True)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -334,7 +382,7 @@ def main(argv=None) -> int:
     for terrain in ("level", "ramp:6", "clutter", "stairs"):
         path = simulate(a.work, terrain, a.duration, 1)
         for cname, cfg in configs.items():
-            m = metrics(run(path, cfg))
+            m = metrics(run(path, cfg, a.tilt_correction))
             results["accuracy"][f"{terrain}/{cname}"] = m
             c, w, h = m["camera_normal_err_deg"], m["world_normal_err_deg"], m["height_err_mm"]
             print(
@@ -346,17 +394,19 @@ def main(argv=None) -> int:
                 f"{m['ok_on_not_visible_real_surface']}",
                 flush=True,
             )
+            print_tilt(terrain, cname, m)
     nf = no_floor_frames()
     results["no_floor_in_range"] = nf
     print(f"no floor within the crop (analytic, gravity prior): {nf}", flush=True)
     hall = [simulate(a.work, "hallway", a.hallway_s or None, s) for s in range(1, a.subjects + 1)]
-    hruns = [run(p) for p in hall]
+    hruns = [run(p, tilt_correction=a.tilt_correction) for p in hall]
     for i, r in enumerate(hruns):
         m = metrics(r)
         results["accuracy"][f"hallway_s{i + 1}/default"] = m
         print(
             f"hallway s{i + 1}: cam err med {m['camera_normal_err_deg']['median']:.3f} p95 {m['camera_normal_err_deg']['p95']:.3f}, world err med {m['world_normal_err_deg']['median']:.3f}, ok|vis {m['ok_on_visible']:.3f}, no_plane|not-vis {m['no_plane_on_not_visible']}"
         )
+        print_tilt(f"hallway_s{i + 1}", "default", m)
     results["figure28"] = figure28(hruns, a.out / "fig28_normal_across_gait.png")
     results["table4"] = table4(hruns)
     print("\nTable 4 (simulated | dissertation), inclination mean +- std [deg]")

@@ -85,10 +85,16 @@ class TiltBiasCorrector(Estimator):
         True: a live variant: every ``update_s`` the tilt is refitted on the last
         ``history_s`` of data only, and its value at the window's end is held until the next
         update (no future samples are used; the first ``history_s`` uses what exists).
+        Measured: about 3x less accurate than the centred fit (the end of a window is
+        poorly constrained); use it only where the orientation is needed live.
     update_s : float
         Causal variant: update interval, seconds.
     history_s : float
         Causal variant: length of the trailing window, seconds.
+    causal_lag_s : float
+        Causal variant: the value held is the fit's tilt this long before the window's end,
+        seconds (the last seconds of a window see only part of the low-pass; 2 s measured
+        best).
     min_duration_s : float
         Shortest series accepted by :meth:`fit`, seconds.
 
@@ -118,6 +124,7 @@ class TiltBiasCorrector(Estimator):
         causal: bool = False,
         update_s: float = 1.0,
         history_s: float = 20.0,
+        causal_lag_s: float = 2.0,
         min_duration_s: float = 4.0,
     ) -> None:
         self.lowpass_sigma_s = lowpass_sigma_s
@@ -128,6 +135,7 @@ class TiltBiasCorrector(Estimator):
         self.causal = causal
         self.update_s = update_s
         self.history_s = history_s
+        self.causal_lag_s = causal_lag_s
         self.min_duration_s = min_duration_s
 
     # ------------------------------------------------------------------ validation
@@ -136,6 +144,8 @@ class TiltBiasCorrector(Estimator):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a positive number, got {v!r}")
+        if not (np.isfinite(self.causal_lag_s) and self.causal_lag_s >= 0):
+            raise InputError(f"causal_lag_s must be >= 0, got {self.causal_lag_s!r}")
         if not (np.isfinite(self.smoothness) and self.smoothness >= 0):
             raise InputError(f"smoothness must be >= 0, got {self.smoothness!r}")
         if self.accel_bias_prior is not None and not (
@@ -148,7 +158,9 @@ class TiltBiasCorrector(Estimator):
         t = np.asarray(stamp_ns)
         q = np.asarray(quat_xyzw, dtype=np.float64)
         if t.ndim != 1 or q.shape != (t.size, 4):
-            raise InputError(f"need stamps (N,) and quaternions (N, 4), got {t.shape} and {q.shape}")
+            raise InputError(
+                f"need stamps (N,) and quaternions (N, 4), got {t.shape} and {q.shape}"
+            )
         if t.dtype.kind not in "iu":
             raise InputError(f"stamps must be integer nanoseconds, got dtype {t.dtype}")
         ok = np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 1e-9)
@@ -178,7 +190,7 @@ class TiltBiasCorrector(Estimator):
         theta = np.zeros((nk, 2))
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
         # The equations are decimated to ~10 Hz after the low-pass: neighbours are redundant.
-        step = max(1, int(round(fs_hz / 10.0)))
+        step = max(1, round(fs_hz / 10.0))
         s = slice(None, None, step)
         D = np.diff(np.eye(nk), 2, axis=0)
         g = GRAVITY_M_S2
@@ -257,14 +269,13 @@ class TiltBiasCorrector(Estimator):
             for u in ups:
                 sel = (t_s > u - self.history_s) & (t_s <= u)
                 knots, theta, b = self._solve(t_s[sel], R_meas[sel], a[sel], fs, b)
-                thetas.append(theta[-1])
+                at = max(u - self.causal_lag_s, t_s[sel][0])
+                thetas.append([np.interp(at, knots, theta[:, k]) for k in range(2)])
             # Before the first update: the first estimate (from the first seconds) holds.
             self.knot_ns_ = t[0] + np.round(ups * NS_PER_S).astype(np.int64)
             self.tilt_rad_ = np.asarray(thetas)
         self.accel_bias_m_s2_ = b
-        self.tilt_rms_deg_ = float(
-            np.degrees(np.sqrt(np.mean(np.sum(self.tilt_rad_**2, axis=1))))
-        )
+        self.tilt_rms_deg_ = float(np.degrees(np.sqrt(np.mean(np.sum(self.tilt_rad_**2, axis=1)))))
         self.n_samples_ = int(t.size)
         return self
 
@@ -312,7 +323,9 @@ class TiltBiasCorrector(Estimator):
         t = np.asarray(stamp_ns)
         q = np.asarray(quat_xyzw, dtype=np.float64)
         if t.ndim != 1 or q.shape != (t.size, 4):
-            raise InputError(f"need stamps (N,) and quaternions (N, 4), got {t.shape} and {q.shape}")
+            raise InputError(
+                f"need stamps (N,) and quaternions (N, 4), got {t.shape} and {q.shape}"
+            )
         if not np.all(np.isfinite(q)) or np.any(np.linalg.norm(q, axis=1) < 1e-9):
             raise InputError("quaternions must be finite and nonzero")
         R_d = _tilt_rotation(self.tilt_at(t))
