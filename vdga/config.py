@@ -62,6 +62,12 @@ def _gait_config():
     return GaitConfig()
 
 
+def _calib_config():
+    from vdga.calib import CalibrationConfig
+
+    return CalibrationConfig()
+
+
 def _pipeline_config():
     from vdga.pipeline._config import PipelineConfig
 
@@ -82,6 +88,9 @@ class VdgaConfig:
     gait : vdga.gait.GaitConfig
         Heel-strike detection and phase labels (FSR threshold, hysteresis, refractory period,
         plausible stride lengths).
+    calib : vdga.calib.CalibrationConfig
+        Camera-IMU calibration (``vdga calibrate``); not used by ``vdga process``, kept here so
+        that one file configures every command.
     pipeline : vdga.pipeline.PipelineConfig
         The processing run itself (self-trained model split, figures, Rerun decimation).
     """
@@ -89,6 +98,7 @@ class VdgaConfig:
     topics: TopicMap = field(default_factory=TopicMap)
     ground: Any = field(default_factory=_ground_config)
     gait: Any = field(default_factory=_gait_config)
+    calib: Any = field(default_factory=_calib_config)
     pipeline: Any = field(default_factory=_pipeline_config)
 
     def replace(self, **sections: Any) -> VdgaConfig:

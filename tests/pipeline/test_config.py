@@ -8,6 +8,7 @@ import pytest
 
 from vdga import ConfigError
 from vdga.config import VdgaConfig, config_from_dict, config_hash, dump_config, load_config
+from vdga.calib import CalibrationConfig
 from vdga.gait import GaitConfig
 from vdga.ground import GroundConfig
 from vdga.pipeline import PipelineConfig
@@ -19,6 +20,7 @@ def test_composes_each_areas_config_with_its_defaults():
     assert cfg.ground == GroundConfig()
     assert cfg.gait == GaitConfig()
     assert cfg.pipeline == PipelineConfig()
+    assert cfg.calib == CalibrationConfig()
     assert cfg.topics == TopicMap()
     # The dissertation's values are the areas' defaults.
     assert cfg.ground.voxel_m == pytest.approx(0.03)
