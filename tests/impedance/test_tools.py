@@ -16,7 +16,8 @@ def test_eval_impedance_quick(capsys):
     res = json.loads(capsys.readouterr().out)
     assert len(res["synthetic"]) == 18
     for row in res["synthetic"]:
-        assert row["K_err_pct"] < 3.0
+        # 5 s records: within 2 % at up to 0.5 N m noise, 10 % at 2 N m (VAF ~80 %).
+        assert row["K_err_pct"] < (2.0 if row["noise_nm"] <= 0.5 else 10.0), row
     (tv,) = res["time_varying"]
     assert tv["K_rmse"] < 0.03 * tv["K_peak"]
     for row in res["real"]:  # empty when the data is absent
