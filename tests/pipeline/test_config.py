@@ -7,8 +7,8 @@ import dataclasses
 import pytest
 
 from vdga import ConfigError
-from vdga.config import VdgaConfig, config_from_dict, config_hash, dump_config, load_config
 from vdga.calib import CalibrationConfig
+from vdga.config import VdgaConfig, config_from_dict, config_hash, dump_config, load_config
 from vdga.gait import GaitConfig
 from vdga.ground import GroundConfig
 from vdga.pipeline import PipelineConfig
