@@ -47,12 +47,13 @@ def _register() -> None:
         _ground,
         _impedance,
         _info,
+        _map,
         _process,
         _simulate,
         _view,
     )
 
-    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench, _impedance):
+    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench, _impedance, _map):
         mod.register(app)
 
 
