@@ -10,11 +10,20 @@ rate_hz) -> self``):
 - :class:`EnsembleTimeVaryingImpedance`: K(t), B(t), I(t) over an ensemble of event-aligned
   trials, by ensemble least squares per time bin (ch. 5).
 
+:class:`ForcePlateInertia` identifies a force plate's inertial parameters from an unloaded
+calibration run and predicts its inertial wrench for removal from loaded trials (ch. 2).
+
 :func:`simulate_ankle` and :func:`simulate_ankle_ensemble` generate records with known
-impedance for tests and examples.
+impedance for tests and examples; :func:`simulate_force_plate` an unloaded plate run.
 """
 
 from vdga.impedance._base import ImpedanceEstimator, derivatives, prefilter, vaf_percent
+from vdga.impedance._forceplate import (
+    ForcePlateInertia,
+    ForcePlateRun,
+    inertia_tensor,
+    simulate_force_plate,
+)
 from vdga.impedance._irf import IrfImpedance
 from vdga.impedance._parametric import SecondOrderImpedance
 from vdga.impedance._sim import (
@@ -30,13 +39,17 @@ __all__ = [
     "AnkleEnsemble",
     "AnkleRecord",
     "EnsembleTimeVaryingImpedance",
+    "ForcePlateInertia",
+    "ForcePlateRun",
     "ImpedanceEstimator",
     "IrfImpedance",
     "SecondOrderImpedance",
     "derivatives",
+    "inertia_tensor",
     "prefilter",
     "simulate_ankle",
     "simulate_ankle_ensemble",
+    "simulate_force_plate",
     "stance_stiffness_profile",
     "vaf_percent",
 ]
