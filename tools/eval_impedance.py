@@ -7,11 +7,14 @@
    parametric fit (``SecondOrderImpedance``) and the IRF (``IrfImpedance``).
 2. Time-varying: K(t) across a simulated stance (``simulate_ankle_ensemble``, known profile
    40-300 N m/rad) by ensemble least squares, RMSE against the truth vs the number of trials.
-3. Real data (../shared/data/reklab_ankle, skipped if absent): K, B, I, %VAF per record for
+3. Force-plate inertia (ch. 2): unloaded 30 s runs at 350 Hz (``simulate_force_plate``, truth =
+   Table 1's mean, mass 4.64 kg, noise 0.1 N m / 1 N), Min/Mean/Max/Std over seeds in Table 1's
+   layout (g m^2, mm) and the reconstruction VAF.
+4. Real data (../shared/data/reklab_ankle, skipped if absent): K, B, I, %VAF per record for
    both estimators next to the README's sanity fit, plus the spread of K over 2 s windows with
    25 % overlap (the windowing of dissertation 3.4).
 
-    .venv/bin/python tools/eval_impedance.py            # ~20 s
+    .venv/bin/python tools/eval_impedance.py            # ~30 s
     .venv/bin/python tools/eval_impedance.py --quick --json
 """
 
@@ -26,10 +29,12 @@ import numpy as np
 
 from vdga.impedance import (
     EnsembleTimeVaryingImpedance,
+    ForcePlateInertia,
     IrfImpedance,
     SecondOrderImpedance,
     simulate_ankle,
     simulate_ankle_ensemble,
+    simulate_force_plate,
 )
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "reklab_ankle"
@@ -90,6 +95,34 @@ def time_varying(trial_counts) -> list[dict]:
     return rows
 
 
+def force_plate(seeds: int, duration_s: float) -> dict:
+    params, vaf_t, vaf_f = [], [], []
+    for seed in range(seeds):
+        run = simulate_force_plate(duration_s=duration_s, torque_noise_nm=0.1, force_noise_n=1.0,
+                                   random_state=seed)  # fmt: skip
+        est = ForcePlateInertia().estimate(
+            run.angular_velocity_rad_s, run.angular_acceleration_rad_s2, run.velocity_m_s,
+            run.acceleration_m_s2, run.force_n, run.torque_nm,
+        )  # fmt: skip
+        params.append(np.concatenate([est.moments_kgm2_ * 1e3, est.products_kgm2_ * 1e3,
+                                      est.com_m_ * 1e3]))  # fmt: skip
+        vaf_t.append(est.vaf_torque_)
+        vaf_f.append(est.vaf_force_)
+    p = np.asarray(params)
+    return {"truth": (run.theta[:9] * 1e3).tolist(), "min": p.min(0).tolist(),
+            "mean": p.mean(0).tolist(), "max": p.max(0).tolist(), "std": p.std(0).tolist(),
+            "vaf_torque": np.mean(vaf_t, 0).tolist(), "vaf_force": np.mean(vaf_f, 0).tolist(),
+            "runs": seeds}  # fmt: skip
+
+
+TABLE1 = {  # dissertation Table 1 (g m^2, g m^2, mm) and the VAFs of 2.3
+    "Mean": [35.0, 131.7, 119.6, 0.1, 1.9, 0.4, 4.8, -6.9, 2.3],
+    "Std": [1.9, 18.8, 2.5, 1.2, 0.4, 1.2, 1.3, 2.9, 1.3],
+    "vaf_torque": [95.7, 85.1, 98.0],
+    "vaf_force": [95.3, 85.4, 97.5],
+}
+
+
 def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
     rows = []
     for name in RECORDS:
@@ -117,7 +150,7 @@ def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
     return rows
 
 
-def _print(syn, tv, rl) -> None:
+def _print(syn, tv, fp, rl) -> None:
     print("## Synthetic recovery (median |error| %, 20 s records)\n")
     print("| model | K true | noise N m | K err % | B err % | I err % | VAF % |")
     print("|---|---|---|---|---|---|---|")
@@ -130,6 +163,19 @@ def _print(syn, tv, rl) -> None:
     for r in tv:
         print(f"| {r['trials']} | {r['bins']} | {r['K_rmse']:.2f} | {r['K_max_err']:.2f} | "
               f"{r['B_rmse']:.3f} | {r['median_vaf']:.1f} |")  # fmt: skip
+    print(f"\n## Force-plate inertia ({fp['runs']} simulated unloaded runs; Table 1 layout)\n")
+    print("| | Ixx | Iyy | Izz | Iyz | Ixz | Ixy | rx mm | ry mm | rz mm |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    rows = [("truth (= Table 1 mean)", fp["truth"])] + [
+        (k, fp[k]) for k in ("min", "mean", "max", "std")
+    ]
+    rows += [("dissertation Mean", TABLE1["Mean"]), ("dissertation Std", TABLE1["Std"])]
+    for label, v in rows:
+        print(f"| {label} | " + " | ".join(f"{x:.2f}" for x in v) + " |")
+    vt, vf = fp["vaf_torque"], fp["vaf_force"]
+    print(f"\nVAF torque x/y/z {vt[0]:.1f} / {vt[1]:.1f} / {vt[2]:.1f} %, force "
+          f"{vf[0]:.1f} / {vf[1]:.1f} / {vf[2]:.1f} % (dissertation: torque 95.7 / 85.1 / 98.0, "
+          "force 95.3 / 85.4 / 97.5)")  # fmt: skip
     if not rl:
         print("\n(reklab_ankle data absent: real-data table skipped)")
         return
@@ -156,11 +202,16 @@ def main(argv: list[str] | None = None) -> int:
     seeds, dur, trials = (1, 5.0, (20,)) if args.quick else (5, 20.0, (20, 60, 100))
     syn = synthetic(seeds, dur)
     tv = time_varying(trials)
+    fp = force_plate(2, 5.0) if args.quick else force_plate(10, 30.0)
     rl = real()
     if args.json:
-        print(json.dumps({"synthetic": syn, "time_varying": tv, "real": rl}, indent=1))
+        print(
+            json.dumps(
+                {"synthetic": syn, "time_varying": tv, "force_plate": fp, "real": rl}, indent=1
+            )
+        )
     else:
-        _print(syn, tv, rl)
+        _print(syn, tv, fp, rl)
     return 0
 
 

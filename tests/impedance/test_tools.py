@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 
 
@@ -20,5 +22,7 @@ def test_eval_impedance_quick(capsys):
         assert row["K_err_pct"] < (2.0 if row["noise_nm"] <= 0.5 else 10.0), row
     (tv,) = res["time_varying"]
     assert tv["K_rmse"] < 0.03 * tv["K_peak"]
+    fp = res["force_plate"]
+    np.testing.assert_allclose(fp["mean"][:3], fp["truth"][:3], rtol=0.02)  # moments, g m^2
     for row in res["real"]:  # empty when the data is absent
         assert 55 < row["parametric"][0] < 190

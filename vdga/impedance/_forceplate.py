@@ -58,7 +58,8 @@ class ForcePlateInertia(Estimator):
     Parameters
     ----------
     mass_kg : float
-        Plate mass (known, weighed), kg.
+        Mass above the force sensors (known, fixed), kg; default 4.64, the manufacturer value
+        the dissertation used (2.3).
     gravity_m_s2 : tuple of 3 float
         Gravity in the plate frame, m/s^2 (dissertation: y up, so (0, -9.81, 0)).
 
@@ -78,7 +79,7 @@ class ForcePlateInertia(Estimator):
         Percent variance of each measured component accounted for by the model.
     """
 
-    def __init__(self, *, mass_kg: float = 10.0, gravity_m_s2=(0.0, -GRAVITY_M_S2, 0.0)) -> None:
+    def __init__(self, *, mass_kg: float = 4.64, gravity_m_s2=(0.0, -GRAVITY_M_S2, 0.0)) -> None:
         self.mass_kg = mass_kg
         self.gravity_m_s2 = gravity_m_s2
 
@@ -199,7 +200,7 @@ class ForcePlateRun:
 
 def simulate_force_plate(
     *,
-    mass_kg: float = 10.0,
+    mass_kg: float = 4.64,
     moments_kgm2=TABLE1_MOMENTS_KGM2,
     products_kgm2=TABLE1_PRODUCTS_KGM2,
     com_m=TABLE1_COM_M,
