@@ -143,3 +143,12 @@ def test_frames_without_camera_are_logged_raw():
     stats = run_stream(NoCam(), NullVisualizer())
     assert stats.frames_processed == 3 and stats.frames_ok == 0
     assert PITCH_DEG > 0  # the walk module's constants are importable
+
+
+def test_sim_source_streams_a_fresh_walk():
+    src = parse_source("sim:level", duration_s=1.0, seed=3)
+    with src:
+        assert src.mount is not None and src.camera is not None
+        stats = run_stream(src, NullVisualizer(), max_frames=20)
+    assert stats.frames_processed == 20 and stats.frames_ok >= 15
+    assert stats.samples_read > 0  # IMU/FSR streamed, not preloaded
