@@ -294,3 +294,16 @@ def test_simulated_hallway_walk_end_to_end(sim_walk_hallway, tmp_path):
     up_true = Rotation.from_matrix(T_true[i, :3, :3]).inv().apply(up)
     tilt_err = np.degrees(np.arccos(np.clip(np.sum(up_meas * up_true, axis=1), -1, 1)))
     assert abs(vs["normal_error_deg"]["median"] - np.median(tilt_err)) < 0.5
+
+
+def test_tilt_correction_keeps_an_unbiased_imu_exact(full, tmp_path):
+    """The test walk's IMU has no tilt bias: the fitted tilt is ~0 and the corrected world
+    normals stay vertical (the option runs after the pass, on the complete IMU series)."""
+    rec, mount, _, _ = full
+    cfg = FAST.replace(pipeline=PipelineConfig(rrd=False, figures=False, tilt_correction="centred"))
+    res = process_recording(rec, tmp_path / "o", mount=mount, config=cfg)
+    tc = res.summary["tilt_correction"]
+    assert tc["mode"] == "centred" and tc["tilt_rms_deg"] < 0.5
+    assert res.summary["ground"]["vs_truth"]["normal_error_deg"]["median"] < 0.5
+    _, rows = _rows(tmp_path / "o" / "ground.csv")
+    assert len(rows) == len(depth_stamps(WALK))

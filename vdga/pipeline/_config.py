@@ -34,6 +34,12 @@ class PipelineConfig:
         (IMU, FSR, phase, inclination, height) are always complete. Every Rerun log costs
         0.3-1.7 ms here and a 224x171 depth image is 150 kB, so logging all 45 frames/s would
         cost more than the ground estimate and write 4 GB per 10 minutes.
+    tilt_correction : {"none", "centred", "causal"}
+        Remove the IMU fusion's slowly varying tilt (inclination) bias from the world normals
+        with :class:`vdga.geometry.TiltBiasCorrector`, fitted on the recording's IMU series:
+        ``centred`` (the whole walk, offline), ``causal`` (trailing windows, what a live
+        system could do) or ``none`` (the dissertation's raw world frame, whose ~3 deg bias
+        is what its Table 4 shows).
     truth_metrics : bool
         When the recording carries the simulator's ``/truth/...`` topics, compare the ground
         plane, the heel strikes and the phase labels with them (summary.json ``vs_truth``).
@@ -53,6 +59,7 @@ class PipelineConfig:
     figures: bool = True
     rrd: bool = True
     viz_frame_rate_hz: float = 5.0
+    tilt_correction: str = "none"
     truth_metrics: bool = True
     phase_bins: int = 50
     gap_factor: float = 2.0
@@ -69,6 +76,10 @@ class PipelineConfig:
             raise ConfigError(f"viz_frame_rate_hz must be >= 0, got {self.viz_frame_rate_hz}")
         if self.phase_bins < 4:
             raise ConfigError(f"phase_bins must be >= 4, got {self.phase_bins}")
+        if self.tilt_correction not in ("none", "centred", "causal"):
+            raise ConfigError(
+                f"tilt_correction must be 'none', 'centred' or 'causal', got {self.tilt_correction!r}"
+            )
         if not self.gap_factor > 1.0:
             raise ConfigError(f"gap_factor must be > 1, got {self.gap_factor}")
         if not self.progress_every_s > 0:

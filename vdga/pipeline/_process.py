@@ -280,6 +280,9 @@ class _Run:
                 self._pass(rec, kinds, counts["depth"])
                 self.imu = self._finish_imu()
                 self.fsr = self._finish_fsr()
+                if StreamKind.DEPTH in kinds:
+                    self._tilt_correction()
+                    self._write_ground_csv()
                 self._gait()
                 self._log_series()
             finally:
@@ -462,7 +465,6 @@ class _Run:
         elif self.counts["imu"] == 0:
             self.skip("world frame: no IMU orientation (nx, ny, nz and inclinations empty)")
         self.viz.log_camera(self.camera)
-        self._table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS)
         hz = cfg.pipeline.viz_frame_rate_hz
         self._viz_period_ns = int(NS_PER_S / hz) if hz > 0 else 0
         self._next_viz_ns = -(2**62)
@@ -480,13 +482,11 @@ class _Run:
         cfg = self.config
         st = self._st
         est, camera, viz, frames = self._est, self.camera, self.viz, self.frames
-        t0_ns = self.t0_ns
         b = perf()
         stamps = np.fromiter((r.stamp_ns for r in batch), np.int64, len(batch))
         R_WC_all = self._orientations(stamps)
         c = perf()
         st["orientation"] += c - b
-        rows = []
         t_ground = t_viz = t_write = 0.0
         for k, r in enumerate(batch):
             f0 = perf()
@@ -529,28 +529,17 @@ class _Run:
                 if plane is not None:
                     viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
             f2 = perf()
-            ix = math.degrees(math.atan2(-n_w[1], n_w[2])) if ok and has_R else math.nan
-            iy = math.degrees(math.atan2(n_w[0], n_w[2])) if ok and has_R else math.nan
             inl = int(plane.inliers) if plane is not None else 0
             ratio = float(plane.inlier_ratio) if plane is not None else math.nan
             quality = float(getattr(plane, "quality", math.nan)) if plane is not None else math.nan
-            ms = (f2 - f0) * 1e3
             frames.append(
                 stamp_ns=r.stamp_ns, status=STATUS_CODES[status], normal_w=n_w, normal_c=n_c,
-                height_m=h, inliers=inl, inlier_ratio=ratio, quality=quality, ms=ms,
+                height_m=h, inliers=inl, inlier_ratio=ratio, quality=quality, ms=(f2 - f0) * 1e3,
             )  # fmt: skip
-            rows.append((
-                _fmt((r.stamp_ns - t0_ns) / NS_PER_S, 6), r.stamp_ns, status,
-                _fmt(n_w[0], 6), _fmt(n_w[1], 6), _fmt(n_w[2], 6), _fmt(h, 5),
-                _fmt(ix, 4), _fmt(iy, 4), inl, _fmt(ratio, 4), _fmt(ms, 3),
-            ))  # fmt: skip
             f3 = perf()
             t_ground += f1 - f0
             t_viz += f2 - f1
             t_write += f3 - f2
-        a = perf()
-        self._table.add_many(rows)
-        t_write += perf() - a
         st["ground"] += t_ground
         st["viz"] += t_viz
         st["ground_csv"] += t_write
@@ -561,9 +550,6 @@ class _Run:
             self.progress(self._done, self._total, self._done / max(now - self._t_pass, 1e-9))
 
     def _end_depth(self) -> None:
-        a = time.perf_counter()
-        self._table.close()
-        self._st["ground_csv"] += time.perf_counter() - a
         wall = time.perf_counter() - self._t_pass
         done = self._done
         if self.progress is not None:
@@ -574,6 +560,69 @@ class _Run:
         self.summary["depth_frames_without_orientation"] = self._n_no_orientation
         if done == 0:
             self.skip("ground: the depth topic has no readable frames")
+
+    def _tilt_correction(self) -> None:
+        """Remove the IMU fusion's slowly varying tilt bias from the world normals (optional).
+
+        ``vdga.geometry.TiltBiasCorrector`` fits R_delta(t) on the whole IMU series (or
+        causally); R_WC_corr = R_delta^-1 R_WC, so n_W_corr = R_delta^-1 n_W. Applied after
+        the pass, when the IMU series is complete; the gravity prior used during the pass and
+        the .rrd's plane patches keep the uncorrected orientation.
+        """
+        mode = self.config.pipeline.tilt_correction
+        if mode == "none":
+            return
+        if self.imu is None or self.mount is None or self.frames.n == 0:
+            self.skip("tilt correction: needs the IMU, a mount and depth frames")
+            return
+        from scipy.spatial.transform import Rotation
+
+        from vdga.geometry import TiltBiasCorrector
+
+        t0 = time.perf_counter()
+        imu = self.imu
+        try:
+            corr = TiltBiasCorrector(causal=mode == "causal").fit(
+                imu["t"], imu["quat"], imu["accel"]
+            )
+        except InputError as exc:
+            self.skip(f"tilt correction: {exc}")
+            return
+        nw = self.frames.arrays()["normal_w"]  # a view: corrected in place
+        ok = np.all(np.isfinite(nw), axis=1)
+        if ok.any():
+            theta = corr.tilt_at(self.frames.arrays()["stamp_ns"][ok] + self.shift_ns)
+            R_delta = Rotation.from_rotvec(np.column_stack([theta, np.zeros(len(theta))]))
+            nw[ok] = R_delta.inv().apply(nw[ok])
+        self.summary["tilt_correction"] = {
+            "mode": mode,
+            "tilt_rms_deg": float(corr.tilt_rms_deg_),
+            "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_).tolist(),
+        }
+        self._tick("tilt_correction", t0)
+
+    def _write_ground_csv(self) -> None:
+        """ground.csv from the per-frame columns (one buffered write, formatted per column)."""
+        t0 = time.perf_counter()
+        fr = self.frames.arrays()
+        n = fr["normal_w"]
+        with np.errstate(invalid="ignore"):
+            ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
+            iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
+        names = np.array(FrameStatus.ALL, dtype=object)[fr["status"].astype(int)]
+
+        def col(x: np.ndarray, d: int) -> list[str]:
+            return [_fmt(v, d) for v in x.tolist()]
+
+        cols = [
+            col((fr["stamp_ns"] - self.t0_ns) / NS_PER_S, 6), fr["stamp_ns"].tolist(), names.tolist(),
+            col(n[:, 0], 6), col(n[:, 1], 6), col(n[:, 2], 6), col(fr["height_m"], 5),
+            col(ix, 4), col(iy, 4), fr["inliers"].tolist(), col(fr["inlier_ratio"], 4),
+            col(fr["ms"], 3),
+        ]  # fmt: skip
+        with CsvTable(self.work / "ground.csv", GROUND_COLUMNS) as table:
+            table.add_many(list(zip(*cols, strict=True)))
+        self._tick("ground_csv", t0)
 
     # -- gait ----------------------------------------------------------------------------
 
@@ -692,6 +741,7 @@ class _Run:
                 "timeshift_cam_imu_s": self.mount.timeshift_cam_imu_s,
                 "T_cam_imu": self.mount.T_cam_imu.tolist(),
             },
+            "tilt_correction": self.summary.get("tilt_correction"),
             "figures": sorted(getattr(self, "figures", [])),
             "skipped": self.skipped,
             "notes": self.notes,
