@@ -68,6 +68,12 @@ def _calib_config():
     return CalibrationConfig()
 
 
+def _odometry_config():
+    from vdga.odometry import OdometryConfig
+
+    return OdometryConfig()
+
+
 def _pipeline_config():
     from vdga.pipeline._config import PipelineConfig
 
@@ -91,6 +97,8 @@ class VdgaConfig:
     calib : vdga.calib.CalibrationConfig
         Camera-IMU calibration (``vdga calibrate``); not used by ``vdga process``, kept here so
         that one file configures every command.
+    odometry : vdga.odometry.OdometryConfig
+        Depth odometry and the ground map (``vdga map``); not used by ``vdga process``.
     pipeline : vdga.pipeline.PipelineConfig
         The processing run itself (self-trained model split, figures, Rerun decimation).
     """
@@ -99,6 +107,7 @@ class VdgaConfig:
     ground: Any = field(default_factory=_ground_config)
     gait: Any = field(default_factory=_gait_config)
     calib: Any = field(default_factory=_calib_config)
+    odometry: Any = field(default_factory=_odometry_config)
     pipeline: Any = field(default_factory=_pipeline_config)
 
     def replace(self, **sections: Any) -> VdgaConfig:

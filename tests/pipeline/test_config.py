@@ -11,6 +11,7 @@ from vdga.calib import CalibrationConfig
 from vdga.config import VdgaConfig, config_from_dict, config_hash, dump_config, load_config
 from vdga.gait import GaitConfig
 from vdga.ground import GroundConfig
+from vdga.odometry import OdometryConfig
 from vdga.pipeline import PipelineConfig
 from vdga.records import TopicMap
 
@@ -21,6 +22,7 @@ def test_composes_each_areas_config_with_its_defaults():
     assert cfg.gait == GaitConfig()
     assert cfg.pipeline == PipelineConfig()
     assert cfg.calib == CalibrationConfig()
+    assert cfg.odometry == OdometryConfig()
     assert cfg.topics == TopicMap()
     # The dissertation's values are the areas' defaults.
     assert cfg.ground.voxel_m == pytest.approx(0.03)
