@@ -135,7 +135,7 @@ def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
         row = {"record": name, "readme": README[name]}
         for label, est in (("parametric", SecondOrderImpedance()),
                            ("parametric_outlier2.5", SecondOrderImpedance(outlier_sd=2.5)),
-                           ("parametric_savgol", SecondOrderImpedance(derivative="savgol")),
+                           ("parametric_gradient", SecondOrderImpedance(derivative="gradient")),
                            ("irf", IrfImpedance())):  # fmt: skip
             est.estimate(q, tq, rate_hz=rate)
             row[label] = (-est.stiffness_nm_per_rad_, -est.damping_nms_per_rad_,
@@ -180,7 +180,7 @@ def _print(syn, tv, fp, rl) -> None:
         print("\n(reklab_ankle data absent: real-data table skipped)")
         return
     print("\n## reklab_ankle (signs flipped: torque is anti-correlated with angle)\n")
-    print("| record | README K / B / I / VAF | parametric | + outliers 2.5 SD | savgol | IRF | "
+    print("| record | README K / B / I / VAF | parametric | + outliers 2.5 SD | central diff. | IRF | "
           "2 s windows: K median [IQR] (n) |")  # fmt: skip
     print("|---|---|---|---|---|---|---|")
 
@@ -190,7 +190,7 @@ def _print(syn, tv, fp, rl) -> None:
     for r in rl:
         wk = r["window_K"]
         print(f"| {r['record']} | {f(r['readme'])} | {f(r['parametric'])} | "
-              f"{f(r['parametric_outlier2.5'])} | {f(r['parametric_savgol'])} | {f(r['irf'])} | "
+              f"{f(r['parametric_outlier2.5'])} | {f(r['parametric_gradient'])} | {f(r['irf'])} | "
               f"{wk[0]:.1f} [{wk[1]:.1f}, {wk[2]:.1f}] ({wk[3]}) |")  # fmt: skip
 
 

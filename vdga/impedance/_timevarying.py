@@ -35,7 +35,8 @@ class EnsembleTimeVaryingImpedance(ImpedanceEstimator):
     remove_ensemble_mean : bool
         Subtract the across-trial mean at every time (removes the common gait curves).
     derivative : {"gradient", "savgol"}
-        How q' and q'' are computed.
+        How q' and q'' are computed (default ``gradient``: on 50 ms bins at 500 Hz it gave
+        the lower K(t) error, 2.3 vs 2.8 N m/rad RMSE, in the simulation).
 
     Attributes
     ----------
