@@ -181,6 +181,19 @@ def test_bad_inputs_raise(tmp_path, call, match):
         call(viz)
 
 
+def test_a_plain_saved_stream_gets_the_blueprint_too(tmp_path):
+    import rerun as rr
+
+    stream = rr.RecordingStream("vdga", recording_id="plain")  # as vdga process makes it
+    stream.save(str(tmp_path / "plain.rrd"))
+    viz = RerunVisualizer(stream)
+    viz.log_depth(T0_NS, np.ones((4, 5), np.float32))
+    viz.close()
+    stream.disconnect()
+    s = read_rrd_summary(tmp_path / "plain.rrd")
+    assert s.has_blueprint and s.recording_id == "plain" and s.rows[Paths.DEPTH] == 1
+
+
 def test_needs_a_recording_stream_not_the_global_one():
     with pytest.raises(InputError, match=r"rerun\.RecordingStream"):
         RerunVisualizer(None)

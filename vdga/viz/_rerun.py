@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from vdga._errors import InputError
 from vdga.geometry import PinholeCamera
-from vdga.viz._layout import TIMELINE, Paths
+from vdga.viz._layout import TIMELINE, Paths, blueprint
 
 __all__ = ["RerunVisualizer"]
 
@@ -112,6 +112,8 @@ class RerunVisualizer:
         ... or once this much wall time passed since the last send (live viewing).
     plane_size_m : float, default 1.0
         Side of the square ground patch drawn for a fitted plane.
+    send_blueprint : bool, default True
+        Send vdga's layout (:func:`vdga.viz.blueprint`) on the stream at once.
     """
 
     def __init__(
@@ -123,6 +125,7 @@ class RerunVisualizer:
         flush_samples: int = 2000,
         flush_interval_s: float = 0.5,
         plane_size_m: float = 1.0,
+        send_blueprint: bool = True,
     ) -> None:
         if not isinstance(recording, rr.RecordingStream):
             raise InputError(
@@ -147,6 +150,10 @@ class RerunVisualizer:
         self._n_depth = 0
         self._n_intensity = 0
         self._closed = False
+        if send_blueprint:
+            # With the data, so that any stream (a file written by `vdga process`, a spawned
+            # viewer) opens on vdga's layout.
+            recording.send_blueprint(blueprint(), make_active=True, make_default=True)
         self._log_static_styles()
 
     # -- static setup ------------------------------------------------------------------------

@@ -16,7 +16,7 @@ import rerun as rr
 
 from vdga._errors import InputError
 from vdga._log import logger
-from vdga.viz._layout import APPLICATION_ID, blueprint
+from vdga.viz._layout import APPLICATION_ID
 
 __all__ = ["ViewerSetup", "find_viewer", "has_display", "open_recording_stream"]
 
@@ -85,7 +85,7 @@ def open_recording_stream(
     grpc_port: int = _DEFAULT_GRPC_PORT,
     executable_name: str = "rerun",
 ) -> tuple[rr.RecordingStream, ViewerSetup]:
-    """A new recording stream with vdga's blueprint, sent to the requested sinks at once.
+    """A new recording stream, sent to the requested sinks at once.
 
     Saving and viewing combine (``rr.set_sinks``): the file gets everything the viewer gets.
     A viewer that cannot start (no display, no executable) is a warning in the returned
@@ -151,7 +151,8 @@ def open_recording_stream(
         logger.warning(msg)
     # With no sink at all the stream would buffer everything in memory; an empty sink list
     # discards instead (a processing run without a viewer still works).
-    rec.set_sinks(*sinks, default_blueprint=blueprint())
+    # The layout goes with the data (RerunVisualizer sends it), not as the sinks' default.
+    rec.set_sinks(*sinks)
     if serve:
         rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=grpc_url)
         port = web_port or 9090
