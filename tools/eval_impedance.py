@@ -13,6 +13,9 @@
 4. Real data (../shared/data/reklab_ankle, skipped if absent): K, B, I, %VAF per record for
    both estimators next to the README's sanity fit, plus the spread of K over 2 s windows with
    25 % overlap (the windowing of dissertation 3.4).
+5. Real walking (../shared/data/gatk_gait, skipped if absent): ankle quasi-stiffness over
+   controlled dorsiflexion of each stance, N m/rad/kg, beside the dissertation's static-pose
+   DP stiffness range (ch. 4: 1.2-5.0 N m/rad/kg).
 
     .venv/bin/python tools/eval_impedance.py            # ~30 s
     .venv/bin/python tools/eval_impedance.py --quick --json
@@ -32,12 +35,16 @@ from vdga.impedance import (
     ForcePlateInertia,
     IrfImpedance,
     SecondOrderImpedance,
+    controlled_dorsiflexion,
+    quasi_stiffness,
     simulate_ankle,
     simulate_ankle_ensemble,
     simulate_force_plate,
 )
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "reklab_ankle"
+SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+DATA = SHARED / "reklab_ankle"
+GATK = SHARED / "gatk_gait"
 RECORDS = ("z_pf", "z_pf2", "z_df", "z_df2", "z_df3")
 README = {  # README sanity fit: K, B, I (negated: torque and angle have opposite signs), VAF
     "z_pf": (106.0, 0.251, 0.0191, 57.6),
@@ -150,7 +157,24 @@ def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
     return rows
 
 
-def _print(syn, tv, fp, rl) -> None:
+def walking() -> list[dict]:
+    if not (GATK / "refresults.mat").exists():
+        return []
+    from scipy.io import loadmat
+
+    ref = loadmat(GATK / "refresults.mat")["refresults"]
+    raw = np.loadtxt(GATK / "rawdata.txt", comments="%")
+    angle, moment = ref[:, 2], ref[:, 8]  # rad, N m/kg, plantarflexion positive
+    rows = []
+    for s in controlled_dorsiflexion(angle, raw[:, 14] > 20.0):
+        qs = quasi_stiffness(angle[s], moment[s])
+        rows.append({"t0_s": float(raw[s.start, 0]), "t1_s": float(raw[s.stop - 1, 0]),
+                     "quasi_stiffness_nm_per_rad_kg": -qs.slope_nm_per_rad, "r2": qs.r2,
+                     "dorsiflexion_deg": float(np.rad2deg(np.ptp(angle[s])))})  # fmt: skip
+    return rows
+
+
+def _print(syn, tv, fp, rl, wk) -> None:
     print("## Synthetic recovery (median |error| %, 20 s records)\n")
     print("| model | K true | noise N m | K err % | B err % | I err % | VAF % |")
     print("|---|---|---|---|---|---|---|")
@@ -176,6 +200,14 @@ def _print(syn, tv, fp, rl) -> None:
     print(f"\nVAF torque x/y/z {vt[0]:.1f} / {vt[1]:.1f} / {vt[2]:.1f} %, force "
           f"{vf[0]:.1f} / {vf[1]:.1f} / {vf[2]:.1f} % (dissertation: torque 95.7 / 85.1 / 98.0, "
           "force 95.3 / 85.4 / 97.5)")  # fmt: skip
+    if wk:
+        print("\n## gatk_gait walking: ankle quasi-stiffness, controlled dorsiflexion\n")
+        print("| stance | span deg | quasi-stiffness N m/rad/kg | R^2 |")
+        print("|---|---|---|---|")
+        for r in wk:
+            print(f"| {r['t0_s']:.2f}-{r['t1_s']:.2f} s | {r['dorsiflexion_deg']:.1f} | "
+                  f"{r['quasi_stiffness_nm_per_rad_kg']:.2f} | {r['r2']:.3f} |")  # fmt: skip
+        print("\n(dissertation ch. 4, static poses FF..TS: DP stiffness ~1.2 to 5.0 N m/rad/kg)")
     if not rl:
         print("\n(reklab_ankle data absent: real-data table skipped)")
         return
@@ -204,14 +236,22 @@ def main(argv: list[str] | None = None) -> int:
     tv = time_varying(trials)
     fp = force_plate(2, 5.0) if args.quick else force_plate(10, 30.0)
     rl = real()
+    wk = walking()
     if args.json:
         print(
             json.dumps(
-                {"synthetic": syn, "time_varying": tv, "force_plate": fp, "real": rl}, indent=1
+                {
+                    "synthetic": syn,
+                    "time_varying": tv,
+                    "force_plate": fp,
+                    "real": rl,
+                    "walking": wk,
+                },
+                indent=1,
             )
         )
     else:
-        _print(syn, tv, fp, rl)
+        _print(syn, tv, fp, rl, wk)
     return 0
 
 

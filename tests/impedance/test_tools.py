@@ -24,5 +24,7 @@ def test_eval_impedance_quick(capsys):
     assert tv["K_rmse"] < 0.03 * tv["K_peak"]
     fp = res["force_plate"]
     np.testing.assert_allclose(fp["mean"][:3], fp["truth"][:3], rtol=0.02)  # moments, g m^2
+    for row in res["walking"]:  # empty when the data is absent
+        assert 3.5 < row["quasi_stiffness_nm_per_rad_kg"] < 6.0
     for row in res["real"]:  # empty when the data is absent
         assert 55 < row["parametric"][0] < 190

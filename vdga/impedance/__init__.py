@@ -12,6 +12,8 @@ rate_hz) -> self``):
 
 :class:`ForcePlateInertia` identifies a force plate's inertial parameters from an unloaded
 calibration run and predicts its inertial wrench for removal from loaded trials (ch. 2).
+:func:`quasi_stiffness` (with :func:`controlled_dorsiflexion`) gives the moment-angle slope of
+walking data without perturbations.
 
 :func:`simulate_ankle` and :func:`simulate_ankle_ensemble` generate records with known
 impedance for tests and examples; :func:`simulate_force_plate` an unloaded plate run.
@@ -26,6 +28,7 @@ from vdga.impedance._forceplate import (
 )
 from vdga.impedance._irf import IrfImpedance
 from vdga.impedance._parametric import SecondOrderImpedance
+from vdga.impedance._quasi import QuasiStiffness, controlled_dorsiflexion, quasi_stiffness
 from vdga.impedance._sim import (
     AnkleEnsemble,
     AnkleRecord,
@@ -43,10 +46,13 @@ __all__ = [
     "ForcePlateRun",
     "ImpedanceEstimator",
     "IrfImpedance",
+    "QuasiStiffness",
     "SecondOrderImpedance",
+    "controlled_dorsiflexion",
     "derivatives",
     "inertia_tensor",
     "prefilter",
+    "quasi_stiffness",
     "simulate_ankle",
     "simulate_ankle_ensemble",
     "simulate_force_plate",
