@@ -1,15 +1,41 @@
-"""Frames, camera model, mount calibration (plain data; no I/O)."""
+"""Frames, camera model, mount calibration, orientation helpers (plain data; no I/O).
 
-from vdga.geometry._camera import PinholeCamera
-from vdga.geometry._interp import camera_orientation, interpolate_orientation
-from vdga.geometry._mount import CheckerboardTarget, MountCalibration
-from vdga.geometry._tilt import TiltBiasCorrector
+Exports resolve lazily (PEP 562) so that ``import vdga`` (and so ``vdga --help``) does not pay
+for scipy and scikit-learn before a command needs them.
+"""
 
-__all__ = [
-    "CheckerboardTarget",
-    "MountCalibration",
-    "PinholeCamera",
-    "TiltBiasCorrector",
-    "camera_orientation",
-    "interpolate_orientation",
-]
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+_EXPORTS = {
+    "PinholeCamera": "vdga.geometry._camera",
+    "CheckerboardTarget": "vdga.geometry._mount",
+    "MountCalibration": "vdga.geometry._mount",
+    "camera_orientation": "vdga.geometry._interp",
+    "interpolate_orientation": "vdga.geometry._interp",
+    "TiltBiasCorrector": "vdga.geometry._tilt",
+}
+
+__all__ = sorted(_EXPORTS)
+
+if TYPE_CHECKING:
+    from vdga.geometry._camera import PinholeCamera
+    from vdga.geometry._interp import camera_orientation, interpolate_orientation
+    from vdga.geometry._mount import CheckerboardTarget, MountCalibration
+    from vdga.geometry._tilt import TiltBiasCorrector
+
+
+def __getattr__(name: str):
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'vdga.geometry' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from vdga._errors import InputError
 from vdga.geometry._camera import PinholeCamera
+
+if TYPE_CHECKING:  # scipy is imported where used: `import vdga` stays light for the CLI
+    from scipy.spatial.transform import Rotation
 
 __all__ = ["CheckerboardTarget", "MountCalibration"]
 
@@ -66,6 +70,8 @@ class MountCalibration:
     @property
     def R_cam_imu(self) -> Rotation:  # noqa: N802
         """Rotation mapping IMU-frame vectors into the camera frame."""
+        from scipy.spatial.transform import Rotation
+
         return Rotation.from_matrix(self.T_cam_imu[:3, :3])
 
     @property
