@@ -43,6 +43,54 @@ def _lowpass(x: np.ndarray, sigma_samples: float) -> np.ndarray:
     return y / n.reshape((-1,) + (1,) * (x.ndim - 1))
 
 
+def stride_period_s(
+    t_s: np.ndarray, accel_m_s2: np.ndarray, fs_hz: float, lo_s=0.55, hi_s=1.8, half_window_s=3.0
+) -> np.ndarray:
+    """Local stride period per sample from the autocorrelation of ``|a_S|``, seconds (N,).
+
+    The autocorrelation is computed in windows of ``2 half_window_s`` centred every second
+    (cumulative sums per lag, so the cost is O(N) per lag); its maximum over lags in
+    ``[lo_s, hi_s]`` is the period, linearly interpolated between window centres.
+    """
+    x = np.linalg.norm(accel_m_s2, axis=1)
+    x = x - _lowpass(x, fs_hz)  # remove the slowly varying mean before correlating
+    n = x.size
+    lags = np.arange(max(1, int(lo_s * fs_hz)), min(n - 1, int(hi_s * fs_hz)) + 1)
+    if lags.size == 0:
+        return np.full(n, 1.0)
+    centres = np.arange(t_s[0], t_s[-1] + 1e-9, 1.0)
+    ci = np.clip(np.searchsorted(t_s, centres), 0, n - 1)
+    h = int(half_window_s * fs_hz)
+    i0, i1 = np.clip(ci - h, 0, n), np.clip(ci + h, 0, n)
+    e = np.concatenate([[0.0], np.cumsum(x * x)])
+    energy = np.maximum(e[i1] - e[i0], 1e-12)
+    r = np.empty((lags.size, ci.size))
+    for k, lag in enumerate(lags):  # one vector op per lag (~120 lags)
+        c = np.concatenate([[0.0], np.cumsum(x[:-lag] * x[lag:])])
+        j1 = np.clip(i1 - lag, 0, n - lag)
+        r[k] = (c[j1] - c[np.minimum(i0, j1)]) / energy
+    period = lags[np.argmax(r, axis=0)] / fs_hz
+    return np.interp(t_s, centres, period)
+
+
+def _stride_mean(x: np.ndarray, half_len: np.ndarray) -> np.ndarray:
+    """Moving mean over a window of ``2 half_len`` samples (fractional, per sample) centred
+    on each sample, along axis 0; cumulative sums interpolated at fractional bounds, windows
+    clipped at the ends."""
+    n = x.shape[0]
+    C = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(x, axis=0)], axis=0)
+    idx = np.arange(n, dtype=float) + 0.5
+    lo = np.clip(idx - half_len, 0.0, n)
+    hi = np.clip(idx + half_len, 0.0, n)
+
+    def at(u):
+        j = np.clip(np.floor(u).astype(int), 0, n - 1)
+        f = (u - j).reshape((-1,) + (1,) * (x.ndim - 1))
+        return C[j] * (1 - f) + C[j + 1] * f
+
+    return (at(hi) - at(lo)) / np.maximum(hi - lo, 1e-9).reshape((-1,) + (1,) * (x.ndim - 1))
+
+
 def _hat_basis(t_s: np.ndarray, knots_s: np.ndarray) -> np.ndarray:
     """Piecewise-linear (hat) basis, shape (N, K): theta(t) = B @ coefficients."""
     k = knots_s.size
@@ -80,6 +128,10 @@ class TiltBiasCorrector(Estimator):
         Samples are weighted by ``1 / (1 + (w / scale)^2)`` with ``w`` the low-passed rate of
         change of the walking heading (the heading of S's y axis, the shank's sagittal
         rotation axis), rad/s: turns carry real centripetal acceleration.
+    stride_average : bool
+        Before the Gaussian, average over exactly one local stride (period from the
+        autocorrelation of ``|a_S|``), which cancels the stride's periodic accelerations
+        exactly and loses only half a stride at each end of the series.
     causal : bool
         False: one non-causal (centred) fit over the whole series (offline processing).
         True: a live variant: every ``update_s`` the tilt is refitted on the last
@@ -121,6 +173,7 @@ class TiltBiasCorrector(Estimator):
         smoothness: float = 1.0,
         accel_bias_prior: float | None = 1.0,
         turn_rate_scale_rad_s: float = 0.05,
+        stride_average: bool = True,
         causal: bool = False,
         update_s: float = 1.0,
         history_s: float = 20.0,
@@ -132,6 +185,7 @@ class TiltBiasCorrector(Estimator):
         self.smoothness = smoothness
         self.accel_bias_prior = accel_bias_prior
         self.turn_rate_scale_rad_s = turn_rate_scale_rad_s
+        self.stride_average = stride_average
         self.causal = causal
         self.update_s = update_s
         self.history_s = history_s
@@ -185,7 +239,22 @@ class TiltBiasCorrector(Estimator):
         knots = np.linspace(t_s[0], t_s[-1], nk)
         B = _hat_basis(t_s, knots)
         sig = self.lowpass_sigma_s * fs_hz
-        LB = _lowpass(B, sig)
+        if self.stride_average:
+            # A moving mean over exactly one local stride cancels the stride's periodic
+            # accelerations (all harmonics) with half a stride lost at each end, then the
+            # Gaussian removes what varies from stride to stride.
+            half = 0.5 * stride_period_s(t_s, a, fs_hz) * fs_hz
+            valid = (np.arange(n) + 0.5 - half >= 0) & (np.arange(n) + 0.5 + half <= n)
+
+            def L(x):
+                return _lowpass(_stride_mean(x, half), sig)
+        else:
+            valid = np.ones(n, dtype=bool)
+
+            def L(x):
+                return _lowpass(x, sig)
+
+        LB = L(B)
         est_b = self.accel_bias_prior is not None
         theta = np.zeros((nk, 2))
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
@@ -198,12 +267,16 @@ class TiltBiasCorrector(Estimator):
             R_c = _tilt_rotation(B @ theta).inv() * R_meas
             M = R_c.as_matrix()  # (N, 3, 3)
             m = np.einsum("nij,nj->ni", M, a - b)
-            Lm = _lowpass(m[:, :2], sig)
-            LR = _lowpass(M[:, :2, :].reshape(n, 6), sig).reshape(n, 2, 3)
+            Lm = L(m[:, :2])
+            LR = L(M[:, :2, :].reshape(n, 6)).reshape(n, 2, 3)
             # Heading of S's y axis (the sagittal rotation axis) in W; its rate marks turns.
             head = np.unwrap(np.arctan2(M[:, 1, 1], M[:, 0, 1]))
             w_rate = np.gradient(_lowpass(head, sig), t_s)
             w = 1.0 / (1.0 + (w_rate / self.turn_rate_scale_rad_s) ** 2)
+            w = w * valid
+            # Mean weight 1: the balance between data and the priors does not depend on how
+            # much of the walk turns.
+            w /= w.mean()
             rw = np.sqrt(np.concatenate([w[s], w[s]]))
             nz = LB[s].shape[0]
             Z = np.zeros((nz, nk))
@@ -217,8 +290,6 @@ class TiltBiasCorrector(Estimator):
             reg = [
                 np.hstack([self.smoothness * g * D, np.zeros_like(D), np.zeros((len(D), 3))]),
                 np.hstack([np.zeros_like(D), self.smoothness * g * D, np.zeros((len(D), 3))]),
-                # A tiny ridge keeps knots inside long down-weighted turns determined.
-                np.hstack([1e-3 * g * np.eye(2 * nk), np.zeros((2 * nk, 3))]),
                 np.hstack([np.zeros((3, 2 * nk)), (self.accel_bias_prior or 1.0) * np.eye(3)]),
             ]
             R_ = np.vstack(reg)
