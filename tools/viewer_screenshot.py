@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -86,6 +87,9 @@ def shoot_web_viewer(
         [viewer, "--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port),
          str(rrd)],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+        # Own process group: the `rerun` entry point is a wrapper that starts the viewer
+        # binary as a child, which must be stopped with it.
+        start_new_session=True,
     )  # fmt: skip
     try:
         url = f"http://127.0.0.1:{web_port}"
@@ -103,7 +107,7 @@ def shoot_web_viewer(
             check=True, timeout=wait_s + 120,
         )  # fmt: skip
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
 
 
