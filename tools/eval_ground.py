@@ -10,6 +10,9 @@
      the true world plane -- includes the simulated IMU's slowly varying inclination bias
      of a few degrees (like the BNO055), which no depth processing can remove;
    - height error, ``ok`` rate where the floor is visible, ``no_plane`` rate where it is not.
+   - with ``--tilt-correction`` (default; ``--no-tilt-correction`` to skip): the world-frame
+     errors again through the IMU orientation after ``vdga.geometry.TiltBiasCorrector``
+     (centred and causal variants; keys ``*_tilt`` and ``*_tilt_causal`` in results.json).
 2. Figure 28: world normal estimates across the gait cycle and their angle to the trial's
    mean normal, from simulated hallway walks (both laps).
 3. Table 4: mean +- std ground inclination about world x and y per trial (subject = seed;
