@@ -49,6 +49,21 @@ class OdometryConfig:
     fix_imu_rotation : bool
         Keep the IMU rotation after ICP as well (ICP then only moves the camera); otherwise
         ICP refines all six degrees of freedom from the IMU guess.
+    point_to_plane : bool
+        Refine KISS-ICP's point-to-point result by point-to-plane ICP (Open3D) against the
+        same local map. Point-to-point ICP between two samplings of the same pixel grid
+        sticks to zero motion along planes (each point finds its own earlier sample); the
+        point-to-plane residual has no such pull, so the few non-planar surfaces decide.
+    refine_iterations : int
+        Gauss-Newton iterations of the point-to-plane refinement.
+    point_sigma_m : float
+        Scale of the refinement's Cauchy weight on point-to-plane residuals, metres.
+    imu_rotation_sigma_deg : float
+        Standard deviation of the IMU rotation prior in the refinement, degrees (the
+        simulated BNO055 drifts by ~1-4 deg in tilt over 5 s; yaw on a flat floor is
+        otherwise unobservable).
+    normal_knn : int
+        Neighbours of the map's normal estimation (Open3D KNN search).
     ground_map_voxel_m : float
         Voxel of the accumulated ground map, metres.
     ground_every : int
@@ -69,13 +84,18 @@ class OdometryConfig:
     velocity_damping: float = 1.0
     use_imu_rotation: bool = True
     fix_imu_rotation: bool = False
+    point_to_plane: bool = True
+    refine_iterations: int = 10
+    point_sigma_m: float = 0.01
+    imu_rotation_sigma_deg: float = 2.0
+    normal_knn: int = 12
     ground_map_voxel_m: float = 0.03
     ground_every: int = 1
     max_threads: int = 1
 
     def __post_init__(self) -> None:
         positive = ("max_range_m", "voxel_m", "map_radius_m", "kernel_m", "convergence",
-                    "ground_map_voxel_m")  # fmt: skip
+                    "ground_map_voxel_m", "point_sigma_m", "imu_rotation_sigma_deg")  # fmt: skip
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 < v < float("inf")):
@@ -85,7 +105,7 @@ class OdometryConfig:
                 f"odometry.min_range_m must be in [0, max_range_m), got {self.min_range_m!r}"
             )
         ints = {"pixel_stride": 1, "max_points_per_voxel": 1, "max_iterations": 1,
-                "ground_every": 1, "max_threads": 0}  # fmt: skip
+                "ground_every": 1, "max_threads": 0, "refine_iterations": 1, "normal_knn": 3}  # fmt: skip
         for name, lo in ints.items():
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < lo:

@@ -8,6 +8,7 @@ from vdga._errors import InputError
 from vdga.base import Estimator
 from vdga.geometry import PinholeCamera
 from vdga.odometry._config import OdometryConfig
+from vdga.odometry._refine import refine_point_to_plane
 
 __all__ = ["KissIcpOdometry", "OdometryEstimator", "depth_to_points"]
 
@@ -204,7 +205,9 @@ class KissIcpOdometry(OdometryEstimator):
                 guess[:3, :3] = R_prior
             if len(src) >= 10 and not self._map.empty():
                 s = cfg.kernel_m
-                T = np.asarray(self._reg.align_points_to_map(src, self._map, guess, 3 * s, s))
+                T = np.array(self._reg.align_points_to_map(src, self._map, guess, 3 * s, s))
+                if cfg.point_to_plane:
+                    T = self._refine(down, T, R_prior, cfg)
                 if R_prior is not None and cfg.fix_imu_rotation:
                     T[:3, :3] = R_prior
             else:
@@ -236,6 +239,25 @@ class KissIcpOdometry(OdometryEstimator):
         self.ground_ok_ = np.asarray(self._gok, dtype=bool)
         self.ground_map_ = self._gmap
         return self
+
+    def _refine(self, frame_c, T, R_prior, cfg: OdometryConfig) -> np.ndarray:
+        """Point-to-plane refinement against the map near the camera (see ``_refine.py``)."""
+        import open3d as o3d
+        from kiss_icp.voxelization import voxel_down_sample
+
+        pts = self._map.point_cloud()
+        pts = pts[np.linalg.norm(pts - T[:3, 3], axis=1) < cfg.max_range_m + 3 * cfg.kernel_m]
+        if len(pts) < cfg.normal_knn or len(frame_c) < cfg.normal_knn:
+            return T
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(frame_c))
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(cfg.normal_knn))
+        return refine_point_to_plane(
+            voxel_down_sample(pts, cfg.voxel_m), frame_c, np.asarray(pcd.normals), T,
+            R_prior if cfg.use_imu_rotation else None,
+            max_distance_m=cfg.kernel_m, point_sigma_m=cfg.point_sigma_m,
+            rotation_sigma_rad=np.radians(cfg.imu_rotation_sigma_deg),
+            iterations=cfg.refine_iterations,
+        )  # fmt: skip
 
     def finish(self) -> KissIcpOdometry:
         """Fold the pending ground points into ``ground_map_`` (call after the last update)."""
