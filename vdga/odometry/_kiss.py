@@ -221,8 +221,9 @@ class KissIcpOdometry(OdometryEstimator):
 
         g_ok = False
         if (len(self._stamps) - 1) % cfg.ground_every == 0:
-            # Gravity (down) in C = R_CW (0, 0, -1) = -(third row of R_WC).
-            g_c = -T[2, :3]
+            # Gravity (down) in C = R_CW (0, 0, -1) = -(third row of R_WC); only when W is
+            # the IMU's (without a prior W is the first camera frame, not gravity-aligned).
+            g_c = -T[2, :3] if R_prior is not None else None
             self._ground.estimate(depth_m, camera, gravity_c=g_c)
             if self._ground.plane_.ok:
                 g_ok = True
