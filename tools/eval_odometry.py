@@ -53,10 +53,14 @@ def evaluate(bag: Path, config=None, label: str = "kiss+imu") -> dict:
         T = G[0] @ T
     te = trajectory_errors(T, G)
     rpe = relative_pose_error(T, G, 1.0)
-    # Ground map consistency: every terrain starts on the level floor z = 0 of the truth W.
-    gm = odo.ground_map_ - T[0, :3, 3] + G[0, :3, 3]
-    near_start = np.linalg.norm(gm[:, :2] - G[0, :2, 3], axis=1) < 1.5
-    z = np.abs(gm[near_start, 2])
+    # Ground map consistency: level, clutter and hallway floors are z = 0 in the truth W
+    # (stairs and ramps are not: their numbers are reported but mean nothing).
+    gm = (
+        odo.ground_map_ - T[0, :3, 3] + G[0, :3, 3]
+        if label != "icp"
+        else odo.ground_map_ @ G[0, :3, :3].T + G[0, :3, 3]
+    )
+    z = np.abs(gm[:, 2])
     return {
         "walk": bag.stem, "method": label, "frames": info["frames"],
         "ms_per_frame": 1e3 * info["seconds"] / info["frames"],
@@ -68,8 +72,8 @@ def evaluate(bag: Path, config=None, label: str = "kiss+imu") -> dict:
         "rpe_translation_pct": rpe["translation_pct"], "rpe_rotation_deg_per_m": rpe["rotation_deg_per_m"],
         "rpe_scale_ratio": rpe["scale_ratio"],
         "ground_map_points": len(gm),
-        "ground_map_start_z_median_m": float(np.median(z)) if z.size else float("nan"),
-        "ground_map_start_z_p95_m": float(np.percentile(z, 95)) if z.size else float("nan"),
+        "ground_map_z_median_m": float(np.median(z)) if z.size else float("nan"),
+        "ground_map_z_p95_m": float(np.percentile(z, 95)) if z.size else float("nan"),
     }  # fmt: skip
 
 
@@ -130,8 +134,8 @@ def main(argv=None) -> int:
                         f"{r['rpe_translation_pct']:.0f}% scale {r['rpe_scale_ratio']:.2f} "
                         f"{r['rpe_rotation_deg_per_m']:.1f} deg/m | rot med {r['rotation_median_deg']:.2f} "
                         f"p95 {r['rotation_p95_deg']:.2f} tilt {r['tilt_median_deg']:.2f} deg | map z "
-                        f"med {1e3 * r['ground_map_start_z_median_m']:.0f} p95 "
-                        f"{1e3 * r['ground_map_start_z_p95_m']:.0f} mm | {r['ms_per_frame']:.0f} ms/frame",
+                        f"med {1e3 * r['ground_map_z_median_m']:.0f} p95 "
+                        f"{1e3 * r['ground_map_z_p95_m']:.0f} mm | {r['ms_per_frame']:.0f} ms/frame",
                         flush=True,
                     )  # fmt: skip
     if args.json:
