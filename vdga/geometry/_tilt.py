@@ -128,6 +128,11 @@ class TiltBiasCorrector(Estimator):
         Samples are weighted by ``1 / (1 + (w / scale)^2)`` with ``w`` the low-passed rate of
         change of the walking heading (the heading of S's y axis, the shank's sagittal
         rotation axis), rad/s: turns carry real centripetal acceleration.
+    edge_power : float
+        Equations are weighted by ``gain^edge_power``, ``gain`` being the Gaussian's
+        unnormalised gain at that sample (1 inside the series, 1/2 at its ends, where fewer
+        strides are averaged). 0 weights all alike; 8 measured best (p95 error of 60 s
+        walks 2.0 -> 1.7 deg).
     stride_average : bool
         Before the Gaussian, average over exactly one local stride (period from the
         autocorrelation of ``|a_S|``), which cancels the stride's periodic accelerations
@@ -173,6 +178,7 @@ class TiltBiasCorrector(Estimator):
         smoothness: float = 1.0,
         accel_bias_prior: float | None = 1.0,
         turn_rate_scale_rad_s: float = 0.05,
+        edge_power: float = 8.0,
         stride_average: bool = True,
         causal: bool = False,
         update_s: float = 1.0,
@@ -185,6 +191,7 @@ class TiltBiasCorrector(Estimator):
         self.smoothness = smoothness
         self.accel_bias_prior = accel_bias_prior
         self.turn_rate_scale_rad_s = turn_rate_scale_rad_s
+        self.edge_power = edge_power
         self.stride_average = stride_average
         self.causal = causal
         self.update_s = update_s
@@ -198,6 +205,8 @@ class TiltBiasCorrector(Estimator):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a positive number, got {v!r}")
+        if not (np.isfinite(self.edge_power) and self.edge_power >= 0):
+            raise InputError(f"edge_power must be >= 0, got {self.edge_power!r}")
         if not (np.isfinite(self.causal_lag_s) and self.causal_lag_s >= 0):
             raise InputError(f"causal_lag_s must be >= 0, got {self.causal_lag_s!r}")
         if not (np.isfinite(self.smoothness) and self.smoothness >= 0):
@@ -255,6 +264,10 @@ class TiltBiasCorrector(Estimator):
                 return _lowpass(x, sig)
 
         LB = L(B)
+        # Near the ends the low-pass sees a truncated window (its unnormalised gain drops
+        # to 1/2): those equations average fewer strides, so they count less and the
+        # smoothness prior carries the tilt from the interior.
+        edge_w = gaussian_filter1d(np.ones(n), sig, mode="constant") ** self.edge_power
         est_b = self.accel_bias_prior is not None
         theta = np.zeros((nk, 2))
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
@@ -273,7 +286,7 @@ class TiltBiasCorrector(Estimator):
             head = np.unwrap(np.arctan2(M[:, 1, 1], M[:, 0, 1]))
             w_rate = np.gradient(_lowpass(head, sig), t_s)
             w = 1.0 / (1.0 + (w_rate / self.turn_rate_scale_rad_s) ** 2)
-            w = w * valid
+            w = w * valid * edge_w
             # Mean weight 1: the balance between data and the priors does not depend on how
             # much of the walk turns.
             w /= w.mean()
