@@ -74,6 +74,7 @@ def test_streaming_equals_batch(scene):
     odo = KissIcpOdometry(random_state=0)
     for k in range(8):
         odo.update(stamps[k], depths[k], camera, T[k, :3, :3])
+        assert np.allclose(odo.pose_, batch.T_world_cam_[k])
     odo.finish()
     assert np.allclose(odo.T_world_cam_, batch.T_world_cam_)
     assert np.allclose(odo.ground_map_, batch.ground_map_)

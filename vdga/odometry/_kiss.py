@@ -94,10 +94,14 @@ class KissIcpOdometry(OdometryEstimator):
         Whether the frame's ground plane was found (and added to the map).
     ground_map_ : ndarray, shape (M, 3), float64
         Ground inliers of all frames in W, voxel-downsampled to ``ground_map_voxel_m``.
+    pose_ : ndarray, shape (4, 4)
+        ``T_world_cam`` of the latest frame (set by every :meth:`update`).
 
     Notes
     -----
-    Stateful: :meth:`update` adds one frame; :meth:`estimate` resets and runs a batch.
+    Stateful: :meth:`update` adds one frame and sets ``pose_`` (the latest ``T_world_cam``,
+    (4, 4)); :meth:`finish` publishes the arrays above (``stamp_ns_`` ... ``ground_map_``);
+    :meth:`estimate` resets, runs a batch and finishes.
     Depth alone does not constrain sliding along a flat floor: see ``docs/odometry.md`` for
     what is and is not observable from a shank-worn camera.
     """
@@ -233,12 +237,9 @@ class KissIcpOdometry(OdometryEstimator):
                 if self._gmap_pending > 200_000:
                     self._ground_map()  # bounded memory: fold the pending chunks in
         self._gok.append(g_ok)
-        # Publish results cheaply; the ground map is folded only when asked for by estimate.
-        self.stamp_ns_ = np.asarray(self._stamps, dtype=np.int64)
-        self.T_world_cam_ = np.asarray(self._poses)
-        self.n_points_ = np.asarray(self._npts, dtype=int)
-        self.ground_ok_ = np.asarray(self._gok, dtype=bool)
-        self.ground_map_ = self._gmap
+        # O(1) per frame: the latest pose now, the arrays in finish() (rebuilding them here
+        # would cost O(N) per frame on long recordings).
+        self.pose_ = T
         return self
 
     def _refine(self, frame_c, T, R_prior, cfg: OdometryConfig) -> np.ndarray:
