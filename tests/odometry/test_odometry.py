@@ -7,7 +7,7 @@ import pytest
 
 from tests._contract import EstimatorContract
 from tests.odometry._scene import render
-from vdga._errors import InputError
+from vdga._errors import ConfigError, InputError
 from vdga.geometry import PinholeCamera
 from vdga.odometry import KissIcpOdometry, OdometryConfig, relative_pose_error, trajectory_errors
 
@@ -107,6 +107,8 @@ def test_bad_inputs(scene):
         odo.estimate(stamps[:3], depths[:2], camera)
     with pytest.raises(InputError, match="integer nanoseconds"):
         odo.estimate(stamps[:2].astype(float), depths[:2], camera)
+    with pytest.raises(ConfigError, match="OdometryConfig"):
+        KissIcpOdometry(config={"voxel_m": 0.05}).estimate(stamps[:1], depths[:1], camera)
     small = PinholeCamera.from_fov(8, 6, 60, 45)
     with pytest.raises(InputError, match="depth image is"):
         KissIcpOdometry().estimate(stamps[:1], depths[:1], small)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vdga._errors import InputError
+from vdga._errors import ConfigError, InputError
 from vdga.base import Estimator
 from vdga.geometry import PinholeCamera
 from vdga.odometry._config import OdometryConfig
@@ -120,6 +120,8 @@ class KissIcpOdometry(OdometryEstimator):
         from vdga.ground import NormalRansacGround
 
         cfg = self._cfg
+        if not isinstance(cfg, OdometryConfig):
+            raise ConfigError(f"config must be an OdometryConfig, got {type(cfg).__name__}")
         self._map = VoxelHashMap(cfg.voxel_m, cfg.map_radius_m, cfg.max_points_per_voxel)
         self._reg = Registration(cfg.max_iterations, cfg.convergence, cfg.max_threads)
         self._ground = NormalRansacGround(config=self.ground_config, random_state=self.random_state)
