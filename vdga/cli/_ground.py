@@ -19,7 +19,9 @@ import typer
 _BATCH = 64
 
 
-def ground_table(rec, mount=None, config=None, *, random_state: int = 0, progress=None) -> dict:
+def ground_table(
+    rec, mount=None, config=None, *, random_state: int = 0, progress=None, tilt_correction: bool = True
+) -> dict:
     """Run the ground estimator over a recording's depth frames.
 
     Parameters
@@ -36,6 +38,9 @@ def ground_table(rec, mount=None, config=None, *, random_state: int = 0, progres
         Seed of the estimator.
     progress : callable(done, total), optional
         Called every batch.
+    tilt_correction : bool
+        Remove the IMU fusion's slowly varying tilt bias from the orientation first
+        (:class:`vdga.geometry.TiltBiasCorrector`, fitted on the whole IMU series; needs >= 4 s).
 
     Returns
     -------
@@ -65,6 +70,11 @@ def ground_table(rec, mount=None, config=None, *, random_state: int = 0, progres
         imu_t, imu_q = imu.stamp_ns[fin], imu.quat_xyzw[fin]
         if imu_t.size < 2:
             imu = None
+        elif tilt_correction and imu_t[-1] - imu_t[0] >= 4 * 1_000_000_000:
+            from vdga.geometry import TiltBiasCorrector
+
+            tilt = TiltBiasCorrector().fit(imu_t, imu_q, imu.accel_m_s2[fin])
+            imu_q = tilt.correct(imu_t, imu_q)
     total = rec.topics.get(rec.topic_map.depth, ("", 0))[1]
     est = NormalRansacGround(config=config, random_state=random_state)
     cols: dict[str, list] = {k: [] for k in (
@@ -204,6 +214,11 @@ def register(app: typer.Typer) -> None:
             [], "--topic", metavar="KIND=/NAME", help="Remap a stream, e.g. depth=/camera/depth."
         ),
         seed: int = typer.Option(0, "--seed", help="RANSAC seed."),
+        tilt_correction: bool = typer.Option(
+            True,
+            "--tilt-correction/--no-tilt-correction",
+            help="Remove the IMU's slowly varying tilt bias from the orientation (world columns).",
+        ),
     ) -> None:
         """Ground plane of every depth frame (camera and world frame) -> ground.csv.
 
@@ -234,7 +249,9 @@ def register(app: typer.Typer) -> None:
 
         tm = parse_topic_overrides(topic)
         with open_recording(rec, tm) as r:
-            table = ground_table(r, m, cfg, random_state=seed, progress=progress)
+            table = ground_table(
+                r, m, cfg, random_state=seed, progress=progress, tilt_correction=tilt_correction
+            )
         if show:
             sys.stderr.write("\r\033[K")
         write_ground_csv(out, table)

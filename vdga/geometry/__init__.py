@@ -20,11 +20,11 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-if TYPE_CHECKING:
-    from vdga.geometry._camera import PinholeCamera
-    from vdga.geometry._interp import camera_orientation, interpolate_orientation
-    from vdga.geometry._mount import CheckerboardTarget, MountCalibration
-    from vdga.geometry._tilt import TiltBiasCorrector
+if TYPE_CHECKING:  # for type checkers and IDEs only
+    from vdga.geometry._camera import PinholeCamera  # noqa: F401
+    from vdga.geometry._interp import camera_orientation, interpolate_orientation  # noqa: F401
+    from vdga.geometry._mount import CheckerboardTarget, MountCalibration  # noqa: F401
+    from vdga.geometry._tilt import TiltBiasCorrector  # noqa: F401
 
 
 def __getattr__(name: str):

@@ -39,7 +39,8 @@ class PipelineConfig:
         with :class:`vdga.geometry.TiltBiasCorrector`, fitted on the recording's IMU series:
         ``centred`` (the whole walk, offline), ``causal`` (trailing windows, what a live
         system could do) or ``none`` (the dissertation's raw world frame, whose ~3 deg bias
-        is what its Table 4 shows).
+        is what its Table 4 shows). Default ``centred``: it cuts the world-normal error 4-6x
+        on simulated walks (docs/ground.md) and recordings are processed offline.
     truth_metrics : bool
         When the recording carries the simulator's ``/truth/...`` topics, compare the ground
         plane, the heel strikes and the phase labels with them (summary.json ``vs_truth``).
@@ -59,7 +60,7 @@ class PipelineConfig:
     figures: bool = True
     rrd: bool = True
     viz_frame_rate_hz: float = 5.0
-    tilt_correction: str = "none"
+    tilt_correction: str = "centred"
     truth_metrics: bool = True
     phase_bins: int = 50
     gap_factor: float = 2.0
