@@ -13,6 +13,9 @@
    - with ``--tilt-correction`` (default; ``--no-tilt-correction`` to skip): the world-frame
      errors again through the IMU orientation after ``vdga.geometry.TiltBiasCorrector``
      (centred and causal variants; keys ``*_tilt`` and ``*_tilt_causal`` in results.json).
+   - with ``--smooth`` (default; ``--no-smooth`` to skip) as well: through the orientation
+     tilt-corrected and smoothed by ``vdga.geometry.GyroOrientationSmoother`` (keys
+     ``*_tilt_smooth``: tilt correction first; ``*_smooth_tilt``: smoothing first).
 2. Figure 28: world normal estimates across the gait cycle and their angle to the trial's
    mean normal, from simulated hallway walks (both laps).
 3. Table 4: mean +- std ground inclination about world x and y per trial (subject = seed;
@@ -45,6 +48,9 @@ TABLE4 = {
     ("III", "CCW"): (0.95, 2.55, -2.93, 2.33),
 }
 SUBJECTS = ("I", "II", "III")
+# IMU orientation variants: tilt-corrected (centred, causal), then gyro-smoothed after the
+# tilt correction ("tilt_smooth") or before it ("smooth_tilt").
+VARIANTS = ("tilt", "tilt_causal", "tilt_smooth", "smooth_tilt")
 
 
 def simulate(work: Path, terrain: str, duration_s, seed: int) -> Path:
@@ -66,9 +72,10 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def run(path: Path, config=None, tilt_correction: bool = True) -> dict:
+def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = True) -> dict:
     """ground_table of a recording plus the truth at each depth frame (and, with
-    ``tilt_correction``, the world normals through the tilt-corrected IMU orientation)."""
+    ``tilt_correction``, the world normals through the tilt-corrected IMU orientation; with
+    ``smooth`` also through the tilt-corrected and gyro-smoothed one, in both orders)."""
     from vdga.cli._ground import ground_table
     from vdga.io import open_recording, read_mount
 
@@ -102,11 +109,26 @@ def run(path: Path, config=None, tilt_correction: bool = True) -> dict:
     if imu is not None:
         # IMU tilt-bias correction (vdga.geometry.TiltBiasCorrector) on the whole IMU series,
         # then the same R_WC = R_WS(t + timeshift) R_SC with the corrected orientation.
-        from vdga.geometry import TiltBiasCorrector, camera_orientation
+        from vdga.geometry import GyroOrientationSmoother, TiltBiasCorrector, camera_orientation
 
-        for name, causal in (("tilt", False), ("tilt_causal", True)):
-            corr = TiltBiasCorrector(causal=causal).fit(imu.stamp_ns, imu.quat_xyzw, imu.accel_m_s2)
-            q_corr = corr.correct(imu.stamp_ns, imu.quat_xyzw)
+        def tilt(q, causal=False):
+            corr = TiltBiasCorrector(causal=causal).fit(imu.stamp_ns, q, imu.accel_m_s2)
+            return corr.correct(imu.stamp_ns, q)
+
+        def smoothed(q):
+            return GyroOrientationSmoother().smooth(imu.stamp_ns, q, imu.gyro_rad_s)
+
+        variants = {
+            "tilt": lambda: tilt(imu.quat_xyzw),
+            "tilt_causal": lambda: tilt(imu.quat_xyzw, causal=True),
+        }
+        if smooth:
+            # Gyro-aided smoothing (vdga.geometry.GyroOrientationSmoother) after / before the
+            # tilt correction.
+            variants["tilt_smooth"] = lambda: smoothed(tilt(imu.quat_xyzw))
+            variants["smooth_tilt"] = lambda: tilt(smoothed(imu.quat_xyzw))
+        for name, make in variants.items():
+            q_corr = make()
             R_wc_c, _ = camera_orientation(imu.stamp_ns, q_corr, st, mount)
             M = R_wc_c.as_matrix()
             extra[f"normal_w_{name}"] = np.einsum("nij,nj->ni", M, tab["normal_c"])
@@ -190,7 +212,7 @@ def metrics(r: dict) -> dict:
         "imu_orientation_err_deg": stats(r["imu_err_deg"][sel]),
         **{
             f"{k}_{name}": stats(v[sel])
-            for name in ("tilt", "tilt_causal")
+            for name in VARIANTS
             if f"normal_w_{name}" in r
             for k, v in (
                 ("world_normal_err_deg", angle_deg(r[f"normal_w_{name}"], r["n_w_true"])),
@@ -334,7 +356,9 @@ def print_tilt(terrain: str, cname: str, m: dict) -> None:
     parts = [
         f"  tilt {terrain:10s} {cname:12s} world err med/p95 raw {w['median']:.3f}/{w['p95']:.3f}"
     ]
-    for name in ("tilt", "tilt_causal"):
+    for name in VARIANTS:
+        if f"world_normal_err_deg_{name}" not in m:
+            continue
         c, i = m[f"world_normal_err_deg_{name}"], m[f"imu_orientation_err_deg_{name}"]
         parts.append(
             f"{name} {c['median']:.3f}/{c['p95']:.3f} (IMU alone {i['median']:.3f}/{i['p95']:.3f})"
@@ -373,6 +397,14 @@ def main(argv=None) -> int:
         help="also report world-frame errors through the tilt-corrected IMU orientation "
         "(vdga.geometry.TiltBiasCorrector, centred and causal)",
     )
+    ap.add_argument(
+        "--smooth",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="with the tilt correction, also report world-frame errors through the "
+        "gyro-smoothed orientation (vdga.geometry.GyroOrientationSmoother, after and before "
+        "the tilt correction)",
+    )
     a = ap.parse_args(argv)
     a.work.mkdir(parents=True, exist_ok=True)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -385,7 +417,7 @@ def main(argv=None) -> int:
     for terrain in ("level", "ramp:6", "clutter", "stairs"):
         path = simulate(a.work, terrain, a.duration, 1)
         for cname, cfg in configs.items():
-            m = metrics(run(path, cfg, a.tilt_correction))
+            m = metrics(run(path, cfg, a.tilt_correction, a.smooth))
             results["accuracy"][f"{terrain}/{cname}"] = m
             c, w, h = m["camera_normal_err_deg"], m["world_normal_err_deg"], m["height_err_mm"]
             print(
@@ -402,7 +434,7 @@ def main(argv=None) -> int:
     results["no_floor_in_range"] = nf
     print(f"no floor within the crop (analytic, gravity prior): {nf}", flush=True)
     hall = [simulate(a.work, "hallway", a.hallway_s or None, s) for s in range(1, a.subjects + 1)]
-    hruns = [run(p, tilt_correction=a.tilt_correction) for p in hall]
+    hruns = [run(p, tilt_correction=a.tilt_correction, smooth=a.smooth) for p in hall]
     for i, r in enumerate(hruns):
         m = metrics(r)
         results["accuracy"][f"hallway_s{i + 1}/default"] = m
