@@ -15,7 +15,8 @@
      (centred and causal variants; keys ``*_tilt`` and ``*_tilt_causal`` in results.json).
    - with ``--smooth`` (default; ``--no-smooth`` to skip) as well: through the orientation
      tilt-corrected and smoothed by ``vdga.geometry.GyroOrientationSmoother`` (keys
-     ``*_tilt_smooth``: tilt correction first; ``*_smooth_tilt``: smoothing first).
+     ``*_tilt_smooth``: tilt correction first; ``*_smooth_tilt``: smoothing first;
+     ``*_tilt_gyro20``: tilt correction, then a 20 s window with a fitted gyro bias).
 2. Figure 28: world normal estimates across the gait cycle and their angle to the trial's
    mean normal, from simulated hallway walks (both laps).
 3. Table 4: mean +- std ground inclination about world x and y per trial (subject = seed;
@@ -50,7 +51,8 @@ TABLE4 = {
 SUBJECTS = ("I", "II", "III")
 # IMU orientation variants: tilt-corrected (centred, causal), then gyro-smoothed after the
 # tilt correction ("tilt_smooth") or before it ("smooth_tilt").
-VARIANTS = ("tilt", "tilt_causal", "tilt_smooth", "smooth_tilt")
+# "tilt_gyro20": tilt-corrected, then a 20 s window with a fitted gyro bias.
+VARIANTS = ("tilt", "tilt_causal", "tilt_smooth", "smooth_tilt", "tilt_gyro20")
 
 
 def simulate(work: Path, terrain: str, duration_s, seed: int) -> Path:
@@ -115,8 +117,8 @@ def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = Tr
             corr = TiltBiasCorrector(causal=causal).fit(imu.stamp_ns, q, imu.accel_m_s2)
             return corr.correct(imu.stamp_ns, q)
 
-        def smoothed(q):
-            return GyroOrientationSmoother().smooth(imu.stamp_ns, q, imu.gyro_rad_s)
+        def smoothed(q, **kw):
+            return GyroOrientationSmoother(**kw).smooth(imu.stamp_ns, q, imu.gyro_rad_s)
 
         variants = {
             "tilt": lambda: tilt(imu.quat_xyzw),
@@ -127,6 +129,10 @@ def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = Tr
             # tilt correction.
             variants["tilt_smooth"] = lambda: smoothed(tilt(imu.quat_xyzw))
             variants["smooth_tilt"] = lambda: tilt(smoothed(imu.quat_xyzw))
+            # Long window with a fitted gyro bias: also averages the tilt estimate's errors.
+            variants["tilt_gyro20"] = lambda: smoothed(
+                tilt(imu.quat_xyzw), window_s=20.0, gyro_bias="fit"
+            )
         for name, make in variants.items():
             q_corr = make()
             R_wc_c, _ = camera_orientation(imu.stamp_ns, q_corr, st, mount)

@@ -11,10 +11,11 @@ from scipy.spatial.transform import Rotation
 
 from tests._contract import EstimatorContract
 from vdga._errors import InputError
-from vdga.geometry import GyroOrientationSmoother
+from vdga.geometry import GyroOrientationSmoother, _smooth
 
 FS = 100.0
 NOISE_DEG = 0.3
+GYRO_BIAS = np.array([0.005, -0.004, 0.006])
 
 
 def truth_rotation(t_s: np.ndarray) -> Rotation:
@@ -37,7 +38,7 @@ def synthetic(duration_s=20.0, seed=0, slow_bias: Rotation | None = None):
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration_s, 1.0 / FS)
     R_true = truth_rotation(t)
-    gyro = body_rate(t) + np.array([0.005, -0.004, 0.006]) + rng.normal(0.0, 0.01, (t.size, 3))
+    gyro = body_rate(t) + GYRO_BIAS + rng.normal(0.0, 0.01, (t.size, 3))
     noise = Rotation.from_rotvec(rng.normal(0.0, np.radians(NOISE_DEG), (t.size, 3)))
     R_meas = R_true * noise
     if slow_bias is not None:
@@ -114,6 +115,43 @@ class TestGyroOrientationSmoother(EstimatorContract):
         assert abs(np.mean(dh)) < 0.05
         assert np.median(np.abs(dh)) < 0.4 * np.median(np.abs(dh_raw))
 
+    def test_drift_free_path_matches_offset_loop(self, monkeypatch):
+        t, q, w, R_true = synthetic(duration_s=5.0)
+        q_loop = GyroOrientationSmoother().smooth(t, q, w)
+        monkeypatch.setattr(_smooth, "_MAX_OFFSETS", 0)
+        q_df = GyroOrientationSmoother().smooth(t, q, w)
+        d = np.degrees((Rotation.from_quat(q_df) * Rotation.from_quat(q_loop).inv()).magnitude())
+        assert d.max() < 0.02
+        assert np.median(angle_deg(q_df, R_true)) < 0.3 * np.median(angle_deg(q, R_true))
+
+    def test_fitted_gyro_bias_and_long_window(self):
+        # A slow orientation error varying within the window (like a tilt estimate's
+        # residual error: 1 deg about world x and y, 6-9 s periods) is averaged out by a long
+        # window once the gyro bias is known; the bias itself is recovered.
+        tt = np.arange(0.0, 40.0, 1.0 / FS)
+        B = Rotation.from_rotvec(
+            np.radians(1.0)
+            * np.column_stack(
+                [np.sin(2 * np.pi * tt / 6.0), np.cos(2 * np.pi * tt / 9.0), np.zeros_like(tt)]
+            )
+        )
+        t, q, w, R_true = synthetic(duration_s=40.0, slow_bias=B)
+        raw = angle_deg(q, R_true)
+        short = angle_deg(GyroOrientationSmoother().smooth(t, q, w), R_true)
+        est = GyroOrientationSmoother(window_s=20.0, gyro_bias="fit").fit(t, q, w)
+        long = angle_deg(est.quat_xyzw_, R_true)
+        # Within the angle random walk of the gyro noise (0.36 deg over 40 s) and the
+        # trapezoidal integration error of the fast swing.
+        np.testing.assert_allclose(est.gyro_bias_rad_s_, GYRO_BIAS, atol=1e-3)
+        assert np.median(short) > 0.8  # the short window keeps the slow error
+        assert np.median(long) < 0.3 * np.median(raw), (np.median(long), np.median(raw))
+        assert np.percentile(long, 95) < 0.3 * np.percentile(raw, 95)
+        # Without the bias fit the same window drifts by degrees.
+        nofit = angle_deg(GyroOrientationSmoother(window_s=20.0).smooth(t, q, w), R_true)
+        assert np.median(nofit) > 2 * np.median(long)
+        whole = GyroOrientationSmoother(window_s=np.inf, gyro_bias="fit").fit(t, q, w)
+        assert np.median(angle_deg(whole.quat_xyzw_, R_true)) < 0.3 * np.median(raw)
+
     def test_gaps_nan_rows_and_order(self):
         t, q, w, R_true = synthetic(duration_s=6.0)
         # A 0.5 s gap in the middle, with the orientation after it turned by 30 deg: nothing
@@ -167,6 +205,8 @@ class TestGyroOrientationSmoother(EstimatorContract):
             ({"window_s": 0.0}, None, "window_s"),
             ({"max_gap_s": -1.0}, None, "max_gap_s"),
             ({"min_samples": 0}, None, "min_samples"),
+            ({"gyro_bias": "estimate"}, None, "gyro_bias"),
+            ({"window_s": float("nan")}, None, "window_s"),
         ],
     )
     def test_bad_input(self, kwargs, change, match):

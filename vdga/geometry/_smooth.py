@@ -29,6 +29,25 @@ from vdga.conventions import NS_PER_S
 
 __all__ = ["GyroOrientationSmoother"]
 
+# Above this many offsets per side the per-offset loop gives way to the drift-free series.
+_MAX_OFFSETS = 100
+# Shortest segment on which a gyro bias is fitted, seconds.
+_MIN_BIAS_SPAN_S = 5.0
+
+
+def _integrate(gyro_rad_s: np.ndarray, dt_s: np.ndarray) -> Rotation:
+    """Gyro-integrated rotation from the first sample, ``Q(k) = prod_{i<k} exp(w_i dt_i)``
+    (body frame, trapezoidal rate), for (M, 3) rates and (M-1,) intervals: a prefix product
+    by doubling (log2 M vectorised compositions)."""
+    step = Rotation.from_rotvec(0.5 * (gyro_rad_s[:-1] + gyro_rad_s[1:]) * dt_s[:, None])
+    Q = Rotation.concatenate([Rotation.identity(1), step])
+    s = 1
+    while s < len(Q):
+        # Hillis-Steele scan: Q(k) <- Q(k - s) Q(k), keeping the order of the products.
+        Q = Rotation.concatenate([Q[:s], Q[:-s] * Q[s:]])
+        s *= 2
+    return Q
+
 
 class GyroOrientationSmoother(Estimator):
     """Remove the white noise of a fused orientation ``R_WS`` using the gyro's relative rotation.
@@ -40,6 +59,16 @@ class GyroOrientationSmoother(Estimator):
         sample). The noise falls as ``1 / sqrt(window_s * rate)``; the gyro's bias drift is
         cancelled by the window's symmetry, except near the series' ends and gaps, where the
         window is one-sided. 0.5 s measured best on the simulated walks (1.0 s: no better).
+        ``inf``: one average over each whole segment. Long windows (with
+        ``gyro_bias="fit"``) also average out a slow orientation error that varies within
+        the window, e.g. what :class:`~vdga.geometry.TiltBiasCorrector` leaves (20 s measured
+        best, see ``docs/ground.md``); the orientation then follows the gyro over the window.
+    gyro_bias : {"none", "fit"}
+        ``"fit"``: before averaging, estimate a constant gyro bias per segment (segments of
+        >= 5 s; linear least squares making the drift-free series ``R_meas(k) Q(k)^-1``
+        constant, re-linearised twice) and integrate the gyro without it. Needed for long
+        windows (a 0.005 rad/s bias drifts 0.3 deg/s); assumes the bias is constant over
+        the segment.
     max_gap_s : float
         Consecutive samples further apart than this, seconds, start a new segment; the
         smoother never averages (or integrates the gyro) across segments.
@@ -62,6 +91,9 @@ class GyroOrientationSmoother(Estimator):
     correction_rms_deg_ : float
         RMS of ``correction_deg_`` over the smoothed rows, degrees (~ the orientation's
         white noise).
+    gyro_bias_rad_s_ : ndarray, shape (3,)
+        Fitted gyro bias in S, rad/s (sample-weighted mean over the fitted segments; zeros
+        with ``gyro_bias="none"``).
     n_segments_ : int
         Number of gap-free segments.
     n_samples_ : int
@@ -72,18 +104,22 @@ class GyroOrientationSmoother(Estimator):
         self,
         *,
         window_s: float = 0.5,
+        gyro_bias: str = "none",
         max_gap_s: float = 0.1,
         min_samples: int = 3,
     ) -> None:
         self.window_s = window_s
+        self.gyro_bias = gyro_bias
         self.max_gap_s = max_gap_s
         self.min_samples = min_samples
 
     def _check_settings(self) -> None:
         for name in ("window_s", "max_gap_s"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float, np.number)) and np.isfinite(v) and v > 0):
+            if not (isinstance(v, (int, float, np.number)) and not np.isnan(v) and v > 0):
                 raise InputError(f"{name} must be a positive number of seconds, got {v!r}")
+        if self.gyro_bias not in ("none", "fit"):
+            raise InputError(f"gyro_bias must be 'none' or 'fit', got {self.gyro_bias!r}")
         m = self.min_samples
         if not (isinstance(m, (int, np.integer)) and not isinstance(m, bool) and m >= 1):
             raise InputError(f"min_samples must be an integer >= 1, got {m!r}")
@@ -146,36 +182,17 @@ class GyroOrientationSmoother(Estimator):
         step = Rotation.from_rotvec(0.5 * (w_f[:-1] + w_f[1:]) * np.where(brk, 0.0, dt)[:, None])
         half = 0.5 * self.window_s
         fs = 1.0 / float(np.median(dt)) if m > 1 else 1.0
-        n_off = int(np.ceil(half * fs)) + 1 if m > 1 else 0
-        n_off = min(n_off, m - 1)
+        n_off = m - 1 if not np.isfinite(half * fs) else min(int(np.ceil(half * fs)) + 1, m - 1)
 
-        acc = np.zeros((m, 3))
-        cnt = np.ones(m)  # the sample itself (residual 0)
-        k = np.arange(m)
-        fwd = Rotation.identity(m)  # dR(k -> k+o)
-        bwd = Rotation.identity(m)  # dR(k-o -> k)
-        for o in range(1, n_off + 1):
-            # forward neighbour j = k + o: R(k) = R(j) dR(k -> j)^-1
-            j = np.minimum(k + o, m - 1)
-            fwd = fwd * step[np.minimum(k + o - 1, m - 2)]
-            ok = (k + o < m) & (seg[j] == seg[k]) & (t_s[j] - t_s <= half + 1e-9) & gok
-            if ok.any():
-                r = (R[k[ok]].inv() * R[j[ok]] * fwd[ok].inv()).as_rotvec()
-                acc[ok] += r
-                cnt[ok] += 1
-            # backward neighbour j = k - o: R(k) = R(j) dR(j -> k)
-            j = np.maximum(k - o, 0)
-            bwd = step[np.maximum(k - o, 0)] * bwd
-            ok = (k - o >= 0) & (seg[j] == seg[k]) & (t_s - t_s[j] <= half + 1e-9) & gok
-            if ok.any():
-                r = (R[k[ok]].inv() * R[j[ok]] * bwd[ok]).as_rotvec()
-                acc[ok] += r
-                cnt[ok] += 1
+        bias = np.zeros(3)
+        if self.gyro_bias == "none" and n_off <= _MAX_OFFSETS:
+            R_s, cnt = self._offset_mean(R, step, seg, t_s, gok, half, n_off)
+        else:
+            R_s, cnt, bias = self._drift_free_mean(R, w_f, dt, seg, t_s, gok, half)
         done = (cnt >= self.min_samples) & gok
-        mean = np.where(done[:, None], acc / cnt[:, None], 0.0)
-        R_s = R * Rotation.from_rotvec(mean)
+        R_s = Rotation.from_quat(np.where(done[:, None], R_s.as_quat(), R.as_quat()))
         q_s = R_s.as_quat(canonical=True)
-        corr = np.degrees(np.linalg.norm(mean, axis=1))
+        corr = np.degrees((R.inv() * R_s).magnitude())
 
         # Back to the input rows: every valid-quaternion row takes its stamp's result.
         out = np.full((n, 4), np.nan)
@@ -192,7 +209,88 @@ class GyroOrientationSmoother(Estimator):
         self.correction_rms_deg_ = float(np.sqrt(np.mean(corr[done] ** 2))) if done.any() else 0.0
         self.n_segments_ = int(seg[-1] + 1)
         self.n_samples_ = int(gok.sum())
+        self.gyro_bias_rad_s_ = bias
         return self
+
+    @staticmethod
+    def _offset_mean(R, step, seg, t_s, gok, half, n_off):
+        """Short window: average, per sample k, the estimates ``R(j) dR(j -> k)`` of every
+        neighbour j (one vectorised pass per offset j - k). Returns (Rotation (M), count (M))."""
+        m = len(R)
+        acc = np.zeros((m, 3))
+        cnt = np.ones(m)  # the sample itself (residual 0)
+        k = np.arange(m)
+        fwd = Rotation.identity(m)  # dR(k -> k+o)
+        bwd = Rotation.identity(m)  # dR(k-o -> k)
+        for o in range(1, n_off + 1):
+            # forward neighbour j = k + o: R(k) = R(j) dR(k -> j)^-1
+            j = np.minimum(k + o, m - 1)
+            fwd = fwd * step[np.minimum(k + o - 1, m - 2)]
+            ok = (k + o < m) & (seg[j] == seg[k]) & (t_s[j] - t_s <= half + 1e-9) & gok
+            if ok.any():
+                acc[ok] += (R[k[ok]].inv() * R[j[ok]] * fwd[ok].inv()).as_rotvec()
+                cnt[ok] += 1
+            # backward neighbour j = k - o: R(k) = R(j) dR(j -> k)
+            j = np.maximum(k - o, 0)
+            bwd = step[np.maximum(k - o, 0)] * bwd
+            ok = (k - o >= 0) & (seg[j] == seg[k]) & (t_s - t_s[j] <= half + 1e-9) & gok
+            if ok.any():
+                acc[ok] += (R[k[ok]].inv() * R[j[ok]] * bwd[ok]).as_rotvec()
+                cnt[ok] += 1
+        return R * Rotation.from_rotvec(acc / cnt[:, None]), cnt
+
+    def _drift_free_mean(self, R, w, dt, seg, t_s, gok, half):
+        """Long window (and/or gyro-bias fit), per segment: the drift-free series
+        ``D(k) = R(k) Q(k)^-1`` (``Q`` the gyro-integrated rotation from the segment's start)
+        is constant for a perfect fusion and gyro; its windowed mean (rotation vectors
+        relative to the segment's mean, cumulative sums) times ``Q(k)`` is the result.
+        Returns (Rotation (M), count (M), sample-weighted mean fitted bias (3,))."""
+        m = len(R)
+        quat = R.as_quat().copy()
+        cnt = np.ones(m)
+        biases, weights = [], []
+        for s in range(int(seg[-1]) + 1):  # one pass per segment (gaps are rare)
+            sl = np.flatnonzero(seg == s)
+            if sl.size < 2 or not gok[sl].all():
+                continue
+            i0, i1 = sl[0], sl[-1] + 1
+            Rs, ws, dts, ts = R[i0:i1], w[i0:i1], dt[i0 : i1 - 1], t_s[i0:i1]
+            b = np.zeros(3)
+            fit = self.gyro_bias == "fit" and ts[-1] - ts[0] >= _MIN_BIAS_SPAN_S
+            for _ in range(3 if fit else 1):
+                Q = _integrate(ws - b, dts)
+                D = Rs * Q.inv()
+                C = D.mean()
+                if not fit:
+                    break
+                # A bias change db turns D(k) into ~ D(k) exp(A(k) db) with
+                # A(k) = sum_{i<k} Q(i) dt_i (3x3): linear least squares for a constant
+                # c and db making C^-1 D(k) exp(A(k) db) ~ exp(c) for every k.
+                r = (C.inv() * D).as_rotvec()
+                A = np.concatenate(
+                    [
+                        np.zeros((1, 3, 3)),
+                        np.cumsum(Q[:-1].as_matrix() * dts[:, None, None], axis=0),
+                    ]
+                )
+                M = np.concatenate([np.tile(np.eye(3), (ts.size, 1)), A.reshape(-1, 3)], axis=1)
+                sol = np.linalg.lstsq(M, -r.reshape(-1), rcond=None)[0]
+                b = b + sol[3:]
+            if fit:
+                Q = _integrate(ws - b, dts)
+                D = Rs * Q.inv()
+                C = D.mean()
+                biases.append(b)
+                weights.append(ts.size)
+            r = (C.inv() * D).as_rotvec()
+            cs = np.concatenate([np.zeros((1, 3)), np.cumsum(r, axis=0)])
+            lo = np.searchsorted(ts, ts - half - 1e-9, side="left")
+            hi = np.searchsorted(ts, ts + half + 1e-9, side="right")
+            rm = (cs[hi] - cs[lo]) / (hi - lo)[:, None]
+            quat[i0:i1] = (C * Rotation.from_rotvec(rm) * Q).as_quat()
+            cnt[i0:i1] = hi - lo
+        bias = np.average(biases, axis=0, weights=weights) if biases else np.zeros(3)
+        return Rotation.from_quat(quat), cnt, bias
 
     def smooth(self, stamp_ns, quat_xyzw, gyro_rad_s) -> np.ndarray:
         """``fit(...)`` and return the smoothed quaternions.
