@@ -11,11 +11,17 @@ and their average removes the white noise without lagging the shank's swing (the
 carried by ``dR``, not by the average). The estimates are averaged as rotation vectors of the
 residuals ``r_j = log(R_meas(k)^-1 R_hat_j(k))`` (residuals of a few tenths of a degree, so
 the linearisation costs < 0.01 deg). A symmetric window cancels the gyro bias' drift to first
-order (the drift is odd in ``j - k``); so does it the slow tilt bias' variation (kept: the
-smoother removes only the white noise, :class:`vdga.geometry.TiltBiasCorrector` the tilt).
+order (the drift is odd in ``j - k``), and the slow tilt bias is kept (a short window removes
+only the white noise; :class:`vdga.geometry.TiltBiasCorrector` removes the tilt).
 
-Cost: one vectorised pass over the ``N`` samples per window offset (``~window_s * rate``
-offsets), no loop per sample.
+With a long window and a fitted gyro bias (``window_s=20, gyro_bias="fit"``) the average
+also removes slow orientation errors that vary within the window, such as what the tilt
+corrector leaves: the orientation's variation then comes from the gyro alone, so this mode
+relies on a constant gyro bias over each segment.
+
+Cost: short windows, one vectorised pass over the ``N`` samples per window offset
+(``~window_s * rate`` offsets); long windows, a prefix product of the gyro steps (log2 N
+vectorised compositions) and cumulative sums; no loop per sample.
 """
 
 from __future__ import annotations
