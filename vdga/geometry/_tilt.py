@@ -26,7 +26,6 @@ Yaw is unobservable here and left untouched.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lstsq
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import oaconvolve
 from scipy.spatial.transform import Rotation
@@ -36,6 +35,8 @@ from vdga.base import Estimator, check_is_fitted
 from vdga.conventions import GRAVITY_M_S2, NS_PER_S
 
 __all__ = ["TiltBiasCorrector"]
+
+_KNOT_BLOCK = 8  # knots per block when filtering the basis (bounded memory)
 
 
 def _gaussian_kernel(sigma_samples: float, truncate: float = 4.0) -> np.ndarray:
@@ -111,16 +112,27 @@ def _stride_mean(x: np.ndarray, half_len: np.ndarray) -> np.ndarray:
     return (at(hi) - at(lo)) / np.maximum(hi - lo, 1e-9).reshape((-1,) + (1,) * (x.ndim - 1))
 
 
-def _hat_basis(t_s: np.ndarray, knots_s: np.ndarray) -> np.ndarray:
-    """Piecewise-linear (hat) basis, shape (N, K): theta(t) = B @ coefficients."""
+def _hat_basis(t_s: np.ndarray, knots_s: np.ndarray, cols: slice = slice(None)) -> np.ndarray:
+    """Piecewise-linear (hat) basis, shape (N, K): theta(t) = B @ coefficients.
+
+    ``cols`` selects a block of columns (knots), so that callers can work block by block
+    with memory independent of the series' length times its number of knots.
+    """
     k = knots_s.size
+    c0, c1, _ = cols.indices(k)
     j = np.clip(np.searchsorted(knots_s, t_s, side="right") - 1, 0, k - 2)
     u = np.clip((t_s - knots_s[j]) / (knots_s[j + 1] - knots_s[j]), 0.0, 1.0)
-    B = np.zeros((t_s.size, k))
+    B = np.zeros((t_s.size, c1 - c0))
     rows = np.arange(t_s.size)
-    B[rows, j] = 1.0 - u
-    B[rows, j + 1] = u
+    for col, val in ((j, 1.0 - u), (j + 1, u)):
+        inside = (col >= c0) & (col < c1)
+        B[rows[inside], col[inside] - c0] = val[inside]
     return B
+
+
+def _piecewise_linear(t_s: np.ndarray, knots_s: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``_hat_basis(t_s, knots_s) @ theta`` without the (N, K) matrix: (N, 2)."""
+    return np.column_stack([np.interp(t_s, knots_s, theta[:, k]) for k in range(theta.shape[1])])
 
 
 def _tilt_rotation(theta_xy: np.ndarray) -> Rotation:
@@ -266,7 +278,6 @@ class TiltBiasCorrector(Estimator):
         span = t_s[-1] - t_s[0]
         nk = max(2, int(np.ceil(span / self.knot_spacing_s)) + 1)
         knots = np.linspace(t_s[0], t_s[-1], nk)
-        B = _hat_basis(t_s, knots)
         sig = self.lowpass_sigma_s * fs_hz
         if self.stride_average:
             # A moving mean over exactly one local stride cancels the stride's periodic
@@ -283,7 +294,15 @@ class TiltBiasCorrector(Estimator):
             def L(x):
                 return _lowpass(x, sig)
 
-        LB = L(B)
+        # The equations are decimated to ~10 Hz after the low-pass: neighbours are redundant.
+        step = max(1, round(fs_hz / 10.0))
+        s = slice(None, None, step)
+        # L(B) at the decimated rows, by blocks of knots: the whole (N, K) basis and its
+        # filtered copies would take hundreds of MB on a 10-minute series.
+        LBs = np.empty((len(range(n)[s]), nk))
+        for c0 in range(0, nk, _KNOT_BLOCK):
+            blk = slice(c0, min(nk, c0 + _KNOT_BLOCK))
+            LBs[:, blk] = L(_hat_basis(t_s, knots, blk))[s]
         # Near the ends the low-pass sees a truncated window (its unnormalised gain drops
         # to 1/2): those equations average fewer strides, so they count less and the
         # smoothness prior carries the tilt from the interior.
@@ -291,13 +310,10 @@ class TiltBiasCorrector(Estimator):
         est_b = self.accel_bias_prior is not None
         theta = np.zeros((nk, 2))
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
-        # The equations are decimated to ~10 Hz after the low-pass: neighbours are redundant.
-        step = max(1, round(fs_hz / 10.0))
-        s = slice(None, None, step)
         D = np.diff(np.eye(nk), 2, axis=0)
         g = GRAVITY_M_S2
         for _ in range(3):
-            R_c = _tilt_rotation(B @ theta).inv() * R_meas
+            R_c = _tilt_rotation(_piecewise_linear(t_s, knots, theta)).inv() * R_meas
             M = R_c.as_matrix()  # (N, 3, 3)
             m = np.einsum("nij,nj->ni", M, a - b)
             Lm = L(m[:, :2])
@@ -311,14 +327,13 @@ class TiltBiasCorrector(Estimator):
             # much of the walk turns.
             w /= w.mean()
             rw = np.sqrt(np.concatenate([w[s], w[s]]))
-            nz = LB[s].shape[0]
+            nz = LBs.shape[0]
             Z = np.zeros((nz, nk))
             Zb = np.zeros((nz, 3))
             # Small rotation d about x, y of the corrected frame: L[m]_xy changes by
             # g (-d_y, d_x) ... so the residual L[m] = g (d_y, -d_x) + L[R_c]_xy db.
-            Ax = np.hstack([Z, g * LB[s], LR[s, 0, :] if est_b else Zb])
-            Ay = np.hstack([-g * LB[s], Z, LR[s, 1, :] if est_b else Zb])
-            A = np.vstack([Ax, Ay]) * rw[:, None]
+            Ax = np.hstack([Z, g * LBs, LR[s, 0, :] if est_b else Zb]) * rw[:nz, None]
+            Ay = np.hstack([-g * LBs, Z, LR[s, 1, :] if est_b else Zb]) * rw[nz:, None]
             y = np.concatenate([Lm[s, 0], Lm[s, 1]]) * rw
             reg = [
                 np.hstack([self.smoothness * g * D, np.zeros_like(D), np.zeros((len(D), 3))]),
@@ -329,8 +344,11 @@ class TiltBiasCorrector(Estimator):
             # Regularise the total (theta + step, b + step), not the step.
             x0 = np.concatenate([theta[:, 0], theta[:, 1], b])
             rhs_reg = -R_ @ x0
-            # QR-based driver: 3-5x faster than the SVD one on this tall, regularised system.
-            sol = lstsq(np.vstack([A, R_]), np.concatenate([y, rhs_reg]), lapack_driver="gelsy")[0]
+            # Normal equations: the priors keep them well conditioned, and they need no copy
+            # of the tall (2 N/10, 2K+3) system (tens of MB on a 10-minute series).
+            G = Ax.T @ Ax + Ay.T @ Ay + R_.T @ R_
+            rhs = Ax.T @ y[:nz] + Ay.T @ y[nz:] + R_.T @ rhs_reg
+            sol = np.linalg.lstsq(G, rhs, rcond=None)[0]
             theta += np.column_stack([sol[:nk], sol[nk : 2 * nk]])
             if est_b:
                 b += sol[2 * nk :]
