@@ -250,3 +250,18 @@ def test_simulated_walk(sim_walk_level):
     # The slow part (tilt bias) is untouched: whole errors agree on average.
     d = np.degrees((Rotation.from_quat(qs) * Rotation.from_quat(imu.quat_xyzw).inv()).magnitude())
     assert np.median(d) < 0.6
+
+
+def test_smooth_if_consistent_keeps_a_matching_gyro_and_rejects_a_wrong_one():
+    from vdga.geometry import smooth_if_consistent
+
+    t_ns, q, gyro, R_true = synthetic(duration_s=30.0, seed=3)
+    q_s, change = smooth_if_consistent(t_ns, q, gyro)
+    assert q_s is not None and change < 1.0
+    good = np.all(np.isfinite(q_s), axis=1)
+    err_raw = np.degrees((Rotation.from_quat(q[good]) * R_true[good].inv()).magnitude())
+    err_s = np.degrees((Rotation.from_quat(q_s[good]) * R_true[good].inv()).magnitude())
+    assert np.median(err_s) < 0.5 * np.median(err_raw)
+    # A gyro in another frame (axes swapped) does not describe this orientation's motion.
+    q_bad, change_bad = smooth_if_consistent(t_ns, q, gyro[:, [2, 0, 1]])
+    assert q_bad is None and change_bad > 1.5

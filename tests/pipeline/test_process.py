@@ -105,7 +105,9 @@ def test_summary_reports_counts_truth_metrics_and_the_honest_model(full):
         nxt = m["by_features"][name]["next_strike_error_ms"]
         assert set(nxt) == {"0.1s_before", "0.3s_before", "0.5s_before"}
         assert all(v["n"] >= 1 for v in nxt.values())
-    assert s["skipped"] == []
+    # The synthetic walk's gyro is not the derivative of its orientation: the long-window
+    # smoother must notice and fall back to the tilt correction alone, and say so.
+    assert len(s["skipped"]) == 1 and "gyro disagrees with the orientation" in s["skipped"][0]
     assert s["timing"]["frames_per_s"] > 0
     assert set(s["timing"]["ms_per_frame_by_stage"]) >= {"ground", "viz", "read"}
 

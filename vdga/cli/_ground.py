@@ -40,7 +40,8 @@ def ground_table(
         Called every batch.
     tilt_correction : bool
         Remove the IMU fusion's slowly varying tilt bias from the orientation first
-        (:class:`vdga.geometry.TiltBiasCorrector`, fitted on the whole IMU series; needs >= 4 s).
+        (:class:`vdga.geometry.TiltBiasCorrector`, fitted on the whole IMU series; needs >= 4 s),
+        then smooth it with :class:`vdga.geometry.GyroOrientationSmoother` (20 s window).
 
     Returns
     -------
@@ -71,10 +72,15 @@ def ground_table(
         if imu_t.size < 2:
             imu = None
         elif tilt_correction and imu_t[-1] - imu_t[0] >= 4 * 1_000_000_000:
-            from vdga.geometry import TiltBiasCorrector
+            from vdga.geometry import TiltBiasCorrector, smooth_if_consistent
 
             tilt = TiltBiasCorrector().fit(imu_t, imu_q, imu.accel_m_s2[fin])
             imu_q = tilt.correct(imu_t, imu_q)
+            # The same offline chain as `vdga process` (pipeline.orientation_smoothing).
+            q_s, _ = smooth_if_consistent(imu_t, imu_q, imu.gyro_rad_s[fin])
+            if q_s is not None:
+                good = np.all(np.isfinite(q_s), axis=1)
+                imu_t, imu_q = imu_t[good], q_s[good]
     total = rec.topics.get(rec.topic_map.depth, ("", 0))[1]
     est = NormalRansacGround(config=config, random_state=random_state)
     cols: dict[str, list] = {k: [] for k in (

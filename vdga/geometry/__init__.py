@@ -17,6 +17,7 @@ _EXPORTS = {
     "interpolate_orientation": "vdga.geometry._interp",
     "TiltBiasCorrector": "vdga.geometry._tilt",
     "GyroOrientationSmoother": "vdga.geometry._smooth",
+    "smooth_if_consistent": "vdga.geometry._smooth",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -25,7 +26,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs only
     from vdga.geometry._camera import PinholeCamera  # noqa: F401
     from vdga.geometry._interp import camera_orientation, interpolate_orientation  # noqa: F401
     from vdga.geometry._mount import CheckerboardTarget, MountCalibration  # noqa: F401
-    from vdga.geometry._smooth import GyroOrientationSmoother  # noqa: F401
+    from vdga.geometry._smooth import GyroOrientationSmoother, smooth_if_consistent  # noqa: F401
     from vdga.geometry._tilt import TiltBiasCorrector  # noqa: F401
 
 

@@ -50,14 +50,14 @@ class PinholeCamera:
         return cls(width, height, fx, fy, (width - 1) / 2.0, (height - 1) / 2.0)
 
     @classmethod
-    def from_K(cls, width: int, height: int, K: np.ndarray, dist=()) -> PinholeCamera:  # noqa: N802
+    def from_K(cls, width: int, height: int, K: np.ndarray, dist=()) -> PinholeCamera:
         """From a 3x3 intrinsic matrix and distortion coefficients."""
         K = np.asarray(K, dtype=float).reshape(3, 3)
         d = tuple(float(x) for x in dist) or (0.0, 0.0, 0.0, 0.0, 0.0)
         return cls(int(width), int(height), K[0, 0], K[1, 1], K[0, 2], K[1, 2], d)
 
     @property
-    def K(self) -> np.ndarray:  # noqa: N802
+    def K(self) -> np.ndarray:
         """Intrinsic matrix, shape (3, 3)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 

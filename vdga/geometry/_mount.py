@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,7 +33,7 @@ class MountCalibration:
         The depth/intensity topic the calibration belongs to.
     """
 
-    T_cam_imu: np.ndarray = field(default_factory=lambda: np.eye(4))  # noqa: N815
+    T_cam_imu: np.ndarray = field(default_factory=lambda: np.eye(4))
     timeshift_cam_imu_s: float = 0.0
     camera: PinholeCamera | None = None
     rostopic: str = "/depth"
@@ -55,7 +54,7 @@ class MountCalibration:
     @classmethod
     def from_rotation(
         cls,
-        R_cam_imu: Rotation,  # noqa: N803
+        R_cam_imu: Rotation,
         p_cam_imu_m: np.ndarray | None = None,
         timeshift_cam_imu_s: float = 0.0,
         camera: PinholeCamera | None = None,
@@ -68,14 +67,14 @@ class MountCalibration:
         return cls(T, float(timeshift_cam_imu_s), camera)
 
     @property
-    def R_cam_imu(self) -> Rotation:  # noqa: N802
+    def R_cam_imu(self) -> Rotation:
         """Rotation mapping IMU-frame vectors into the camera frame."""
         from scipy.spatial.transform import Rotation
 
         return Rotation.from_matrix(self.T_cam_imu[:3, :3])
 
     @property
-    def R_imu_cam(self) -> Rotation:  # noqa: N802
+    def R_imu_cam(self) -> Rotation:
         return self.R_cam_imu.inv()
 
     @property
@@ -84,7 +83,7 @@ class MountCalibration:
         return self.T_cam_imu[:3, 3].copy()
 
     @property
-    def T_imu_cam(self) -> np.ndarray:  # noqa: N802
+    def T_imu_cam(self) -> np.ndarray:
         return np.linalg.inv(self.T_cam_imu)
 
 

@@ -33,7 +33,7 @@ from vdga._errors import InputError
 from vdga.base import Estimator, check_is_fitted
 from vdga.conventions import NS_PER_S
 
-__all__ = ["GyroOrientationSmoother"]
+__all__ = ["GyroOrientationSmoother", "smooth_if_consistent"]
 
 # Above this many offsets per side the per-offset loop gives way to the drift-free series.
 _MAX_OFFSETS = 100
@@ -314,3 +314,51 @@ class GyroOrientationSmoother(Estimator):
         self.fit(stamp_ns, quat_xyzw, gyro_rad_s)
         check_is_fitted(self, "quat_xyzw_")
         return self.quat_xyzw_
+
+
+def smooth_if_consistent(
+    stamp_ns: np.ndarray,
+    quat_xyzw: np.ndarray,
+    gyro_rad_s: np.ndarray,
+    *,
+    window_s: float = 20.0,
+    max_median_change_deg: float = 1.5,
+) -> tuple[np.ndarray | None, float]:
+    """Long-window gyro-aided smoothing, kept only when the gyro agrees with the orientation.
+
+    The smoother trusts the gyro's relative rotation; a gyro that does not match the fused
+    orientation (another frame, a scale error, a synthetic stream) would move the
+    orientation by degrees instead of the ~0.3-0.6 deg of noise and tilt residual it is meant
+    to remove. So the result is returned only when the median angle between the smoothed and
+    the given orientation stays under ``max_median_change_deg``.
+
+    Parameters
+    ----------
+    stamp_ns : ndarray, shape (N,), int64
+        IMU stamps, nanoseconds.
+    quat_xyzw : ndarray, shape (N, 4)
+        ``R_WS`` (x, y, z, w), e.g. after :class:`TiltBiasCorrector`.
+    gyro_rad_s : ndarray, shape (N, 3)
+        Angular velocity in S, rad/s.
+    window_s : float
+        Smoothing window, seconds (centred; offline use).
+    max_median_change_deg : float
+        Consistency limit, degrees.
+
+    Returns
+    -------
+    quat : ndarray, shape (N, 4), or None
+        The smoothed orientation (NaN rows where it could not be computed), or None when the
+        gyro and the orientation disagree.
+    change_deg : float
+        Median angle between smoothed and given orientation, degrees (NaN if none).
+    """
+    q_s = GyroOrientationSmoother(window_s=window_s, gyro_bias="fit").smooth(
+        stamp_ns, quat_xyzw, gyro_rad_s
+    )
+    good = np.all(np.isfinite(q_s), axis=1) & np.all(np.isfinite(quat_xyzw), axis=1)
+    if not good.any():
+        return None, float("nan")
+    d = Rotation.from_quat(q_s[good]) * Rotation.from_quat(quat_xyzw[good]).inv()
+    change = float(np.degrees(np.median(d.magnitude())))
+    return (q_s if change <= max_median_change_deg else None), change

@@ -41,6 +41,11 @@ class PipelineConfig:
         system could do) or ``none`` (the dissertation's raw world frame, whose ~3 deg bias
         is what its Table 4 shows). Default ``centred``: it cuts the world-normal error 4-6x
         on simulated walks (docs/ground.md) and recordings are processed offline.
+    orientation_smoothing : bool
+        With ``tilt_correction: centred``, also smooth the tilt-corrected orientation with
+        :class:`vdga.geometry.GyroOrientationSmoother` (centred 20 s window, constant gyro
+        bias fitted): on simulated walks it brings the world-normal p95 from 1.6-2.3 deg to
+        0.65-1.3 deg. It assumes a gyro bias that is constant over the recording.
     truth_metrics : bool
         When the recording carries the simulator's ``/truth/...`` topics, compare the ground
         plane, the heel strikes and the phase labels with them (summary.json ``vs_truth``).
@@ -61,6 +66,7 @@ class PipelineConfig:
     rrd: bool = True
     viz_frame_rate_hz: float = 5.0
     tilt_correction: str = "centred"
+    orientation_smoothing: bool = True
     truth_metrics: bool = True
     phase_bins: int = 50
     gap_factor: float = 2.0

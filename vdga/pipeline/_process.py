@@ -590,12 +590,40 @@ class _Run:
             return
         nw = self.frames.arrays()["normal_w"]  # a view: corrected in place
         ok = np.all(np.isfinite(nw), axis=1)
+        smoothed = False
         if ok.any():
-            theta = corr.tilt_at(self.frames.arrays()["stamp_ns"][ok] + self.shift_ns)
-            R_delta = Rotation.from_rotvec(np.column_stack([theta, np.zeros(len(theta))]))
-            nw[ok] = R_delta.inv().apply(nw[ok])
+            st = self.frames.arrays()["stamp_ns"][ok] + self.shift_ns
+            if mode == "centred" and self.config.pipeline.orientation_smoothing:
+                # Offline only (a centred 20 s window): the gyro-aided smoother averages the
+                # orientation's noise and what the tilt fit leaves (docs/ground.md).
+                from vdga.geometry import interpolate_orientation, smooth_if_consistent
+
+                try:
+                    q_s, change = smooth_if_consistent(
+                        imu["t"], corr.correct(imu["t"], imu["quat"]), imu["gyro"]
+                    )
+                except InputError as exc:
+                    q_s, change = None, float("nan")
+                    self.skip(f"orientation smoothing: {exc}")
+                if q_s is not None:
+                    good = np.all(np.isfinite(q_s), axis=1)
+                    R_fix = interpolate_orientation(imu["t"][good], q_s[good], st) * (
+                        interpolate_orientation(imu["t"], imu["quat"], st).inv()
+                    )
+                    nw[ok] = R_fix.apply(nw[ok])
+                    smoothed = True
+                elif np.isfinite(change):
+                    self.skip(
+                        f"orientation smoothing: the gyro disagrees with the orientation "
+                        f"(median change {change:.1f} deg); tilt correction only"
+                    )
+            if not smoothed:
+                theta = corr.tilt_at(st)
+                R_delta = Rotation.from_rotvec(np.column_stack([theta, np.zeros(len(theta))]))
+                nw[ok] = R_delta.inv().apply(nw[ok])
         self.summary["tilt_correction"] = {
             "mode": mode,
+            "orientation_smoothing": smoothed,
             "tilt_rms_deg": float(corr.tilt_rms_deg_),
             "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_).tolist(),
         }
