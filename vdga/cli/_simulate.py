@@ -5,7 +5,8 @@ from __future__ import annotations
 import typer
 
 simulate_app = typer.Typer(
-    help="Simulate recordings with ground truth (same bag format as the real device).",
+    help="Simulate recordings with ground truth (same bag format as the real device).\n\n"
+    "Example: vdga simulate walk -o walk.bag --terrain hallway --seed 1",
     no_args_is_help=True,
 )
 
