@@ -242,3 +242,21 @@ def test_bad_targets(tmp_path, data, match):
     with pytest.raises(ConfigError, match=match) as ei:
         read_target(p)
     assert str(p) in str(ei.value)
+
+
+@pytest.mark.parametrize(
+    ("recording", "expected"),
+    [
+        ("walk.bag", "walk.mount.yaml"),
+        ("walk.mcap", "walk.mount.yaml"),
+        ("walk_ros2", "walk_ros2.mount.yaml"),
+    ],
+)
+def test_sidecar_mount_path_and_lookup(tmp_path, recording, expected):
+    from vdga.io import find_sidecar_mount, sidecar_mount_path
+
+    rec = tmp_path / recording
+    assert sidecar_mount_path(rec) == tmp_path / expected
+    assert find_sidecar_mount(rec) is None
+    (tmp_path / expected).write_text("cam0: {}\n")
+    assert find_sidecar_mount(rec) == tmp_path / expected

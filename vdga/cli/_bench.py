@@ -68,12 +68,12 @@ def register(app: typer.Typer) -> None:
                 recording, sim_mount = simulate_bench_recording(Path(tmp), duration_s)
                 mount = mount or sim_mount
             if mount is None:
-                side = recording.with_name(
-                    recording.name.removesuffix(recording.suffix) + ".mount.yaml"
-                )
-                if not side.is_file():
-                    raise InputError(f"{recording}: give --mount (no {side.name} beside it)")
-                mount = side
+                from vdga.io import find_sidecar_mount, sidecar_mount_path
+
+                mount = find_sidecar_mount(recording)
+                if mount is None:
+                    side = sidecar_mount_path(recording).name
+                    raise InputError(f"{recording}: give --mount (no {side} beside it)")
             typer.echo("bench: timing the stages", err=True)
             result = bench_stages(recording, mount, config=cfg, max_frames=max_frames)
         if as_json:

@@ -31,12 +31,6 @@ def _stderr_progress(label: str, enabled: bool):
     return progress
 
 
-def default_mount_path(rec: Path) -> Path | None:
-    """``<stem>.mount.yaml`` beside the recording (what the simulator writes), if present."""
-    side = rec.with_name(rec.name.removesuffix(rec.suffix) + ".mount.yaml")
-    return side if side.exists() else None
-
-
 def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
     """Run :class:`vdga.ground.NormalRansacGround` over a recording's depth frames.
 
@@ -172,11 +166,11 @@ def load_walk(
 
     from vdga._errors import InputError
     from vdga.gait import GaitWalk
-    from vdga.io import open_recording, read_mount
+    from vdga.io import find_sidecar_mount, open_recording, read_mount
 
     mount = None
     if ground != "none":
-        mount_path = mount_path or default_mount_path(rec_path)
+        mount_path = mount_path or find_sidecar_mount(rec_path)
         if mount_path is None:
             raise InputError(
                 f"{rec_path}: ground features need the mount calibration: give --mount M.yaml"

@@ -237,11 +237,10 @@ def register(app: typer.Typer) -> None:
         import dataclasses
 
         from vdga.ground import GroundConfig
-        from vdga.io import open_recording, parse_topic_overrides, read_mount
+        from vdga.io import find_sidecar_mount, open_recording, parse_topic_overrides, read_mount
 
         if mount is None:
-            side = rec.with_name(rec.name.removesuffix(rec.suffix) + ".mount.yaml")
-            mount = side if side.exists() else None
+            mount = find_sidecar_mount(rec)
         m = read_mount(mount) if mount is not None else None
         cfg = GroundConfig.dissertation() if dissertation else GroundConfig()
         if crop_m is not None:

@@ -166,13 +166,12 @@ def register(app: typer.Typer) -> None:
         import numpy as np
 
         from vdga._errors import InputError
-        from vdga.io import open_recording, parse_topic_overrides, read_mount
+        from vdga.io import find_sidecar_mount, open_recording, parse_topic_overrides, read_mount
 
         if out.suffix.lower() != ".ply":
             raise InputError(f"--out must end in .ply, got {out}")
         if mount is None:
-            side = rec.with_name(rec.name.removesuffix(rec.suffix) + ".mount.yaml")
-            mount = side if side.exists() else None
+            mount = find_sidecar_mount(rec)
         m = read_mount(mount) if mount is not None else None
         show = sys.stderr.isatty() and not json_out
 

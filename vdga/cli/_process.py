@@ -67,7 +67,7 @@ def _single(
     force: bool,
 ) -> None:
     from vdga._errors import InputError
-    from vdga.io import open_recording
+    from vdga.io import open_recording, sidecar_mount_path
     from vdga.pipeline import RecordingTask, format_summary, process_recording
     from vdga.pipeline._batch import up_to_date
     from vdga.records import StreamKind
@@ -78,10 +78,10 @@ def _single(
         with open_recording(rec, topics=cfg.topics) as r:
             has_depth = r.topics.get(cfg.topics.topic(StreamKind.DEPTH), (None, 0))[1] > 0
         if has_depth:
-            side = rec.with_name(rec.name.removesuffix(rec.suffix) + ".mount.yaml")
+            side = sidecar_mount_path(rec).name
             raise InputError(
                 f"{rec}: has depth frames but no mount calibration: give --mount M.yaml "
-                f"(or put it beside the recording as {side.name})"
+                f"(or put it beside the recording as {side})"
             )
     if not force and up_to_date(task) is not None:
         typer.echo(f"{out}: up to date (use --force to reprocess)", err=True)

@@ -4,7 +4,14 @@ Readers stream typed, time-ordered records (:mod:`vdga.records`) with constant m
 writer writes the same topics (and the simulator's ground truth).
 """
 
-from vdga.io._kalibr import read_mount, read_target, write_mount, write_target
+from vdga.io._kalibr import (
+    find_sidecar_mount,
+    read_mount,
+    read_target,
+    sidecar_mount_path,
+    write_mount,
+    write_target,
+)
 from vdga.io._reader import Recording, open_recording, sniff_format
 from vdga.io._series import ImuSeries, StampedArray, TruthSeries
 from vdga.io._topics import TRUTH_TOPICS, load_topic_map, parse_topic_overrides
@@ -17,11 +24,13 @@ __all__ = [
     "RecordingWriter",
     "StampedArray",
     "TruthSeries",
+    "find_sidecar_mount",
     "load_topic_map",
     "open_recording",
     "parse_topic_overrides",
     "read_mount",
     "read_target",
+    "sidecar_mount_path",
     "sniff_format",
     "write_mount",
     "write_target",

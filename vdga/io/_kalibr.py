@@ -249,3 +249,21 @@ def write_target(path: str | Path, target: CheckerboardTarget) -> None:
     }
     head = "# Kalibr checkerboard target: targetCols/targetRows count internal corners. Written by vdga.\n"
     Path(path).write_text(head + yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+
+
+def sidecar_mount_path(recording: str | Path) -> Path:
+    """Where a recording's mount calibration sits: ``<stem>.mount.yaml`` beside it.
+
+    ``<stem>`` is the file name without ``.bag`` / ``.mcap``, or a ROS2 bag folder's whole
+    name. The simulator writes its true mount there and every command looks there when no
+    ``--mount`` is given.
+    """
+    p = Path(recording)
+    stem = p.stem if p.suffix in (".bag", ".mcap") else p.name
+    return p.with_name(f"{stem}.mount.yaml")
+
+
+def find_sidecar_mount(recording: str | Path) -> Path | None:
+    """:func:`sidecar_mount_path` if that file exists, else None."""
+    side = sidecar_mount_path(recording)
+    return side if side.is_file() else None

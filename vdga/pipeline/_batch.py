@@ -108,9 +108,9 @@ class RecordingTask:
     def mount_path(self) -> Path | None:
         if self.mount is not None:
             return self.mount
-        rec = self.recording
-        side = rec.with_name(rec.name.removesuffix(rec.suffix) + ".mount.yaml")
-        return side if side.is_file() else None
+        from vdga.io import find_sidecar_mount
+
+        return find_sidecar_mount(self.recording)
 
 
 def _row_from_summary(task: RecordingTask, summary: dict, status: str, seconds: float) -> dict:

@@ -19,11 +19,12 @@ __all__ = ["bench_stages", "simulate_bench_recording"]
 
 def simulate_bench_recording(folder: Path, duration_s: float, seed: int = 1) -> tuple[Path, Path]:
     """A simulated hallway walk at the device's format (224x171 depth at 45 fps, IMU/FSR 100 Hz)."""
+    from vdga.io import sidecar_mount_path
     from vdga.sim import WalkConfig, simulate_walk
 
     path = Path(folder) / f"bench_hallway_{duration_s:g}s.bag"
     simulate_walk(path, WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed))
-    return path, path.with_name(path.stem + ".mount.yaml")
+    return path, sidecar_mount_path(path)
 
 
 def _row(name: str, seconds: float, frames: int, note: str = "") -> dict[str, Any]:

@@ -387,7 +387,7 @@ def simulate_calibration(
     -------
     CalibrationSimResult
     """
-    from vdga.io import RecordingWriter, write_mount
+    from vdga.io import RecordingWriter, sidecar_mount_path, write_mount
 
     path = Path(path)
     seq = CalibrationSequence(config)
@@ -409,8 +409,7 @@ def simulate_calibration(
             else:
                 w.write_imu(stamp, seq.quat[k], seq.gyro[k], seq.accel[k])
                 w.write_truth_imu_pose(stamp, seq.T_world_imu[k])
-    stem = path.name[: -len(path.suffix)] if path.suffix else path.name
-    mount_path = path.with_name(stem + ".mount.yaml")
+    mount_path = sidecar_mount_path(path)
     write_mount(mount_path, seq.mount)
     return CalibrationSimResult(
         path, mount_path, seq.mount, n_f, n_i, np.asarray(config.gyro_bias_rad_s, float)

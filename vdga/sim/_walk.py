@@ -336,9 +336,10 @@ def _write_window(w, win: SimWindow, camera: PinholeCamera, encoding: str, inten
 
 
 def mount_path_for(path: str | Path) -> Path:
-    """``<stem>.mount.yaml`` beside a recording (file or ROS2 folder)."""
-    p = Path(path)
-    return p.with_name(f"{p.stem if p.suffix in ('.bag', '.mcap') else p.name}.mount.yaml")
+    """``<stem>.mount.yaml`` beside a recording (:func:`vdga.io.sidecar_mount_path`)."""
+    from vdga.io import sidecar_mount_path
+
+    return sidecar_mount_path(path)
 
 
 def simulate_walk(

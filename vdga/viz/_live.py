@@ -154,13 +154,6 @@ class Source(Protocol):
     def records(self) -> Iterator[Record]: ...
 
 
-def _default_mount_path(recording: Path) -> Path | None:
-    """The simulator's sidecar ``<stem>.mount.yaml`` beside the recording, when it exists."""
-    stem = recording.name[: -len(recording.suffix)] if recording.suffix else recording.name
-    p = recording.with_name(f"{stem}.mount.yaml")
-    return p if p.is_file() else None
-
-
 class BagSource:
     """A recording read with :func:`vdga.io.open_recording`.
 
@@ -195,11 +188,11 @@ class BagSource:
         self._rec = None
 
     def __enter__(self) -> BagSource:
-        from vdga.io import open_recording, read_mount
+        from vdga.io import find_sidecar_mount, open_recording, read_mount
 
         mount = self._mount_arg
         if mount is None:
-            mount = _default_mount_path(self.path)
+            mount = find_sidecar_mount(self.path)
         if mount is not None and not isinstance(mount, MountCalibration):
             mount = read_mount(mount)
         self.mount = mount
