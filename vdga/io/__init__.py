@@ -12,6 +12,7 @@ from vdga.io._kalibr import (
     write_mount,
     write_target,
 )
+from vdga.io._imu_bias import read_accel_bias, write_accel_bias
 from vdga.io._reader import Recording, open_recording, sniff_format
 from vdga.io._series import ImuSeries, StampedArray, TruthSeries
 from vdga.io._topics import TRUTH_TOPICS, load_topic_map, parse_topic_overrides
@@ -28,10 +29,12 @@ __all__ = [
     "load_topic_map",
     "open_recording",
     "parse_topic_overrides",
+    "read_accel_bias",
     "read_mount",
     "read_target",
     "sidecar_mount_path",
     "sniff_format",
+    "write_accel_bias",
     "write_mount",
     "write_target",
 ]
