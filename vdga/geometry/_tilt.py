@@ -156,6 +156,12 @@ class TiltBiasCorrector(Estimator):
         Weight of the ridge prior pulling the accelerometer bias ``b_S`` to 0; ``None``
         disables bias estimation (``b_S = 0``). On straight walks the bias is barely
         observable (only turns separate it from tilt), so the prior keeps it small.
+    accel_bias_m_s2 : array-like of 3 floats or None
+        A known accelerometer bias in S, m/s^2 (measured = true + bias), e.g. from
+        ``vdga calibrate-accel`` (:func:`vdga.io.read_accel_bias`). It is subtracted and held
+        fixed (``accel_bias_prior`` is then not used): on a straight walk a walk cannot tell
+        the bias from a tilt, and a bias known to 1 mg beats what turns reveal (measured on
+        simulated walks: world-normal error median 0.38 -> 0.18 deg, docs/ground.md).
     turn_rate_scale_rad_s : float
         Samples are weighted by ``1 / (1 + (w / scale)^2)`` with ``w`` the low-passed rate of
         change of the walking heading (the heading of S's y axis, the shank's sagittal
@@ -209,6 +215,7 @@ class TiltBiasCorrector(Estimator):
         knot_spacing_s: float = 5.0,
         smoothness: float = 1.0,
         accel_bias_prior: float | None = 1.0,
+        accel_bias_m_s2=None,
         turn_rate_scale_rad_s: float = 0.05,
         edge_power: float = 8.0,
         stride_average: bool = True,
@@ -222,6 +229,7 @@ class TiltBiasCorrector(Estimator):
         self.knot_spacing_s = knot_spacing_s
         self.smoothness = smoothness
         self.accel_bias_prior = accel_bias_prior
+        self.accel_bias_m_s2 = accel_bias_m_s2
         self.turn_rate_scale_rad_s = turn_rate_scale_rad_s
         self.edge_power = edge_power
         self.stride_average = stride_average
@@ -247,6 +255,21 @@ class TiltBiasCorrector(Estimator):
             np.isfinite(self.accel_bias_prior) and self.accel_bias_prior > 0
         ):
             raise InputError(f"accel_bias_prior must be > 0 or None, got {self.accel_bias_prior!r}")
+        self._known_bias()
+
+    def _known_bias(self) -> np.ndarray | None:
+        if self.accel_bias_m_s2 is None:
+            return None
+        try:
+            b = np.asarray(self.accel_bias_m_s2, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            b = np.full(1, np.nan)
+        if b.shape != (3,) or not np.all(np.isfinite(b)) or np.max(np.abs(b)) > 2.0:
+            raise InputError(
+                f"accel_bias_m_s2 must be 3 finite numbers in m/s^2 (|b| <= 2), "
+                f"got {self.accel_bias_m_s2!r}"
+            )
+        return b
 
     @staticmethod
     def _clean(stamp_ns, quat_xyzw, accel_m_s2=None):
@@ -307,7 +330,7 @@ class TiltBiasCorrector(Estimator):
         # to 1/2): those equations average fewer strides, so they count less and the
         # smoothness prior carries the tilt from the interior.
         edge_w = gaussian_filter1d(np.ones(n), sig, mode="constant") ** self.edge_power
-        est_b = self.accel_bias_prior is not None
+        est_b = self.accel_bias_prior is not None and self.accel_bias_m_s2 is None
         theta = np.zeros((nk, 2))
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
         D = np.diff(np.eye(nk), 2, axis=0)
@@ -381,6 +404,9 @@ class TiltBiasCorrector(Estimator):
             )
         fs = 1.0 / float(np.median(np.diff(t_s)))
         R_meas = Rotation.from_quat(q)
+        known = self._known_bias()
+        if known is not None:
+            a = a - known
         if not self.causal:
             knots, theta, b = self._solve(t_s, R_meas, a, fs, np.zeros(3))
             self.knot_ns_ = t[0] + np.round(knots * NS_PER_S).astype(np.int64)
@@ -397,7 +423,7 @@ class TiltBiasCorrector(Estimator):
             # Before the first update: the first estimate (from the first seconds) holds.
             self.knot_ns_ = t[0] + np.round(ups * NS_PER_S).astype(np.int64)
             self.tilt_rad_ = np.asarray(thetas)
-        self.accel_bias_m_s2_ = b
+        self.accel_bias_m_s2_ = b if known is None else known + b
         self.tilt_rms_deg_ = float(np.degrees(np.sqrt(np.mean(np.sum(self.tilt_rad_**2, axis=1)))))
         self.n_samples_ = int(t.size)
         return self
