@@ -2,7 +2,7 @@
 """Accuracy of vdga's ground plane on simulated walks, and Figure 28 / Table 4 reproductions.
 
 1. Accuracy: level, ramp:6, clutter and stairs walks (``vdga.sim.simulate_walk``), run
-   through ``vdga ground``'s loop (``vdga.cli._ground.ground_table``, gravity prior from the
+   through ``vdga ground``'s loop (``vdga.pipeline.ground_table``, gravity prior from the
    IMU), compared with the simulator's truth:
    - camera-frame normal error: estimate vs the true plane seen from the TRUE camera pose
      (``/truth/camera_pose``) -- the estimator's own error;
@@ -78,8 +78,8 @@ def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = Tr
     """ground_table of a recording plus the truth at each depth frame (and, with
     ``tilt_correction``, the world normals through the tilt-corrected IMU orientation; with
     ``smooth`` also through the tilt-corrected and gyro-smoothed one, in both orders)."""
-    from vdga.cli._ground import ground_table
     from vdga.io import open_recording, read_mount
+    from vdga.pipeline import ground_table
 
     mount = read_mount(path.with_name(path.stem + ".mount.yaml"))
     with open_recording(path) as rec:

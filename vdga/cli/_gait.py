@@ -32,7 +32,12 @@ def _stderr_progress(label: str, enabled: bool):
 
 
 def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
-    """Run :class:`vdga.ground.NormalRansacGround` over a recording's depth frames.
+    """The ground pass (:class:`vdga.pipeline.GroundPass`) over a recording's depth frames.
+
+    The raw IMU orientation gives the gravity prior and the world normal (no tilt
+    correction). A frame outside the IMU's range by more than
+    :data:`vdga.pipeline.DEFAULT_MAX_EXTRAPOLATION_S` has a NaN world normal (its camera-frame
+    plane stays); the features treat NaN as missing.
 
     Parameters
     ----------
@@ -48,53 +53,32 @@ def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
         On the IMU clock (camera stamp + timeshift).
     """
     import numpy as np
-    from scipy.spatial.transform import Rotation, Slerp
 
-    from vdga.conventions import FrameStatus
     from vdga.gait import GroundSeries
-    from vdga.ground import NormalRansacGround
-    from vdga.records import DepthFrame, StreamKind
+    from vdga.pipeline import GroundPass
+    from vdga.records import StreamKind
 
     camera = rec.camera or mount.camera
     if camera is None:
         from vdga._errors import RecordingError
 
         raise RecordingError(rec.path, "no camera info and no intrinsics in the mount file")
-    t_imu = imu.stamp_ns
-    ok = imu.finite & np.concatenate([[True], np.diff(t_imu) > 0])
-    slerp = Slerp((t_imu[ok] - t_imu[ok][0]) / 1e9, Rotation.from_quat(imu.quat_xyzw[ok]))
-    R_cs = mount.R_cam_imu
-    shift_ns = round(mount.timeshift_cam_imu_s * 1e9)
+    fin = imu.finite
     total = rec.topics.get(rec.topic_map.depth, ("", 0))[1]
-    est = NormalRansacGround(random_state=random_state)
-    stamps, normals, heights, normals_w = [], [], [], []
-    for k, r in enumerate(rec.stream({StreamKind.DEPTH})):
-        if not isinstance(r, DepthFrame):
-            continue
-        tq = np.clip((r.stamp_ns + shift_ns - t_imu[ok][0]) / 1e9, 0.0, slerp.times[-1])
-        R_ws = slerp(tq)
-        R_wc = R_ws * R_cs.inv()
-        gravity_c = R_wc.inv().apply([0.0, 0.0, -1.0])
-        plane = est.estimate(r.depth_m, camera, gravity_c=gravity_c).plane_
-        if plane.status == FrameStatus.OK:
-            n_c = np.asarray(plane.normal_c, dtype=np.float64)
-            h = float(plane.height_m)
-        else:
-            n_c, h = np.full(3, np.nan), np.nan
-        stamps.append(r.stamp_ns)
-        normals.append(n_c)
-        heights.append(h)
-        normals_w.append(R_wc.apply(n_c))
-        if progress is not None and (k % 50 == 0 or k + 1 == total):
-            progress(k + 1, total)
-    t = np.asarray(stamps, dtype=np.int64)
+    gp = GroundPass(camera=camera, mount=mount, random_state=random_state)
+    gp.run(
+        rec.stream({StreamKind.DEPTH}), imu.stamp_ns[fin], imu.quat_xyzw[fin],
+        progress=None if progress is None else (lambda done: progress(done, total)),
+    )  # fmt: skip
+    c = gp.columns_.arrays()
+    t = c["stamp_ns"]
     keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
     return GroundSeries.from_camera_stamps(
         t[keep],
-        np.asarray(normals).reshape(-1, 3)[keep],
-        np.asarray(heights)[keep],
+        c["normal_c"][keep],
+        c["height_m"][keep],
         timeshift_cam_imu_s=mount.timeshift_cam_imu_s,
-        normal_w=np.asarray(normals_w).reshape(-1, 3)[keep],
+        normal_w=c["normal_w"][keep],
     )
 
 
@@ -103,10 +87,10 @@ def ground_from_csv(path: Path, imu, mount):
     import csv
 
     import numpy as np
-    from scipy.spatial.transform import Rotation, Slerp
 
     from vdga._errors import InputError
     from vdga.gait import GroundSeries
+    from vdga.pipeline import camera_orientations
 
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -123,14 +107,11 @@ def ground_from_csv(path: Path, imu, mount):
     h = np.array([num(r["height"]) for r in rows])
     n_w[~ok] = np.nan
     h[~ok] = np.nan
-    shift_ns = round(mount.timeshift_cam_imu_s * 1e9)
-    t_imu = imu.stamp_ns
-    good = imu.finite & np.concatenate([[True], np.diff(t_imu) > 0])
-    slerp = Slerp((t_imu[good] - t_imu[good][0]) / 1e9, Rotation.from_quat(imu.quat_xyzw[good]))
-    tq = np.clip((t + shift_ns - t_imu[good][0]) / 1e9, 0.0, slerp.times[-1])
-    # n_C = R_CS R_SW n_W (DESIGN.md: n_W = R_WS(t_cam + shift) R_SC n_C).
-    R_cw = mount.R_cam_imu * slerp(tq).inv()
-    n_c = R_cw.apply(np.nan_to_num(n_w))
+    fin = imu.finite
+    # n_C = R_CW n_W (DESIGN.md: n_W = R_WS(t_cam + shift) R_SC n_C), with the ground pass's
+    # orientation (NaN beyond the IMU's ends: no camera-frame normal there either).
+    R_wc = camera_orientations(imu.stamp_ns[fin], imu.quat_xyzw[fin], t, mount)
+    n_c = np.einsum("kji,kj->ki", R_wc, n_w)
     n_c[~ok] = np.nan
     keep = np.concatenate([[True], np.diff(t) > 0])
     return GroundSeries.from_camera_stamps(

@@ -224,7 +224,9 @@ class FeatureSpec:
 
 def _ground_at(ground: GroundSeries, group: str, t: np.ndarray, interp: str) -> np.ndarray:
     vals = ground.columns(group)
-    ok = ground.ok
+    # A NaN value is missing (no plane, or, for the world normal, no IMU orientation at the
+    # recording's ends): the latest known value stands in, as online.
+    ok = ground.ok & np.all(np.isfinite(vals), axis=1)
     gt, vals = ground.stamp_ns[ok], vals[ok]
     out = np.full((t.size, vals.shape[1]), np.nan)
     if gt.size == 0:

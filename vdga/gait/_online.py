@@ -89,7 +89,8 @@ class OnlinePhaseEstimator(Estimator):
         normal_w: np.ndarray | None = None,
     ) -> OnlinePhaseEstimator:
         """Take the latest ground plane (camera-frame unit normal, height in m); a plane
-        with NaN (no plane) keeps the previous one."""
+        with NaN (no plane) keeps the previous one, and a NaN ``normal_w`` (no IMU
+        orientation at that frame) keeps the previous world normal."""
         if not hasattr(self, "_buf"):
             self.reset()
         n = np.asarray(normal_c, dtype=np.float64)
@@ -98,7 +99,8 @@ class OnlinePhaseEstimator(Estimator):
         if np.all(np.isfinite(n)) and math.isfinite(height_m):
             self._plane_n = n
             self._plane_h = float(height_m)
-            if normal_w is not None:
+            # A NaN world normal (no IMU orientation there) is missing: keep the previous one.
+            if normal_w is not None and np.all(np.isfinite(normal_w)):
                 self._plane_nw = np.asarray(normal_w, dtype=np.float64)
         return self
 

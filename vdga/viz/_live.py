@@ -25,7 +25,6 @@ from typing import Any, Protocol
 import numpy as np
 
 from vdga._errors import InputError
-from vdga._log import logger
 from vdga.conventions import NS_PER_S, FrameStatus
 from vdga.geometry import MountCalibration, PinholeCamera
 from vdga.records import (
@@ -311,15 +310,15 @@ class _Orientation:
     """Camera orientation R_WC at camera stamps from the IMU samples seen so far.
 
     Holds either a whole recording's IMU series (``vdga view``) or a bounded history of the
-    newest samples (live). Each query interpolates between the two samples that bracket it
-    (:func:`vdga.geometry.camera_orientation` on a window of them: one frame's cost does not
-    grow with the recording). A query past the newest sample takes the newest one, up to
-    ``max_age_s``; beyond that (or before any sample) there is no orientation.
+    newest samples (live), and asks the ground pass's
+    :func:`vdga.pipeline.camera_orientations` (one frame's cost does not grow with the
+    recording). A query up to ``max_extrapolation_s`` outside the samples takes the nearest
+    one (live: the newest sample lags the frame); beyond that there is no orientation.
     """
 
-    def __init__(self, maxlen: int = 1024, max_age_s: float = 0.1) -> None:
+    def __init__(self, maxlen: int = 1024, max_extrapolation_s: float = 0.1) -> None:
         self.maxlen = maxlen
-        self.max_age_ns = int(max_age_s * NS_PER_S)
+        self.max_extrapolation_s = max_extrapolation_s
         self._t = np.zeros(0, np.int64)
         self._q = np.zeros((0, 4))
 
@@ -337,18 +336,15 @@ class _Orientation:
             self._q = np.concatenate([self._q, q])[-self.maxlen :]
 
     def R_WC(self, cam_stamp_ns: int, mount: MountCalibration) -> np.ndarray | None:
-        from vdga.geometry import camera_orientation
+        from vdga.pipeline import camera_orientations
 
-        t = self._t
-        if t.size == 0:
+        if self._t.size == 0:
             return None
-        q_ns = cam_stamp_ns + round(mount.timeshift_cam_imu_s * NS_PER_S)
-        if q_ns < t[0] - self.max_age_ns or q_ns > t[-1] + self.max_age_ns:
-            return None
-        k = int(np.searchsorted(t, q_ns))
-        lo, hi = max(k - 1, 0), min(k + 1, t.size)
-        R, _ = camera_orientation(t[lo:hi], self._q[lo:hi], cam_stamp_ns, mount)
-        return R.as_matrix()
+        R = camera_orientations(
+            self._t, self._q, np.array([cam_stamp_ns], np.int64), mount,
+            max_extrapolation_s=self.max_extrapolation_s,
+        )[0]  # fmt: skip
+        return R if np.isfinite(R[0, 0]) else None
 
 
 # -- the loop ----------------------------------------------------------------------------
@@ -471,15 +467,20 @@ class _Processor:
         self.mount = mount
         self.stats = stats
         self.orientation = _Orientation()
-        self.est = None
+        self.ground = None
         if ground:
-            from vdga.ground import NormalRansacGround
+            from vdga.pipeline import GroundPass
 
-            self.est = NormalRansacGround(random_state=0)
+            # The ground pass's per-frame part (what vdga ground / process / gait run).
+            self.ground = GroundPass(camera=camera, mount=mount, random_state=0)
         self.truth_pose = truth.camera_pose if truth is not None else None
         if imu_series is not None:
-            # The whole recording's series: no history bound.
-            self.orientation = _Orientation(maxlen=len(imu_series[0]) + 1)
+            # The whole recording's series: no history bound, and the ground pass's end rule.
+            from vdga.pipeline import DEFAULT_MAX_EXTRAPOLATION_S
+
+            self.orientation = _Orientation(
+                maxlen=len(imu_series[0]) + 1, max_extrapolation_s=DEFAULT_MAX_EXTRAPOLATION_S
+            )
             self.orientation.extend(imu_series[0], imu_series[3])
         if camera is not None:
             viz.log_camera(camera)
@@ -533,26 +534,18 @@ class _Processor:
             R_WC = T_truth[:3, :3]
         n_w = np.full(3, np.nan)
         h = float("nan")
-        if self.est is not None and self.camera is not None:
-            gravity_c = -R_WC[2] if R_WC is not None else None
-            try:
-                self.est.estimate(r.depth_m, self.camera, gravity_c=gravity_c)
-                plane = self.est.plane_
-                status = plane.status
-            except InputError as exc:
-                logger.warning("frame %d: %s", r.stamp_ns, exc)
-                plane, status = None, FrameStatus.INVALID_FRAME
-            if status == FrameStatus.OK:
+        if self.ground is not None and self.camera is not None:
+            row = self.ground.frame(r, R_WC, camera=self.camera)
+            n_w, h = row.normal_w, row.height_m
+            if row.status == FrameStatus.OK:
                 stats.frames_ok += 1
-                h = float(plane.height_m)
-                if R_WC is not None:
-                    n_w = R_WC @ np.asarray(plane.normal_c, dtype=np.float64)
-            elif status == FrameStatus.NO_PLANE:
+            elif row.status == FrameStatus.NO_PLANE:
                 stats.frames_no_plane += 1
             else:
                 stats.frames_invalid += 1
-            if plane is not None:
-                viz.log_cloud(r.stamp_ns, self.est.points_c_, self.est.inlier_mask_)
+            if row.plane is not None:
+                est = self.ground.estimator_
+                viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
         T = T_truth
         if T is None and R_WC is not None:
             T = np.eye(4)
