@@ -36,7 +36,13 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _config(config: Path | None, topics: list[str], fsr_threshold: str | None, no_rrd: bool):
+def _config(
+    config: Path | None,
+    topics: list[str],
+    fsr_threshold: str | None,
+    no_rrd: bool,
+    accel_bias: Path | None = None,
+):
     """The run's VdgaConfig: the YAML file, then the command-line overrides on top."""
     import dataclasses
 
@@ -54,6 +60,15 @@ def _config(config: Path | None, topics: list[str], fsr_threshold: str | None, n
         )
     if no_rrd:
         cfg = cfg.replace(pipeline=dataclasses.replace(cfg.pipeline, rrd=False))
+    if accel_bias is not None:
+        from vdga.io import read_accel_bias
+
+        bias, _ = read_accel_bias(accel_bias)
+        cfg = cfg.replace(
+            pipeline=dataclasses.replace(
+                cfg.pipeline, accel_bias_m_s2=tuple(float(v) for v in bias)
+            )
+        )
     return cfg
 
 
@@ -186,6 +201,12 @@ def register(app: typer.Typer) -> None:
             [], "--topic", help="Topic remap kind=/name (repeatable), e.g. depth=/camera/depth."
         ),
         no_rrd: bool = typer.Option(False, "--no-rrd", help="Do not write recording.rrd."),
+        accel_bias: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--accel-bias",
+            help="The IMU's accelerometer bias (YAML from `vdga calibrate-accel`): sharper "
+            "world-frame floor tilt on straight walks.",
+        ),
         force: bool = typer.Option(
             False, "--force", help="Reprocess even when the outputs are up to date."
         ),
@@ -202,7 +223,7 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"{mount}: no such mount file")
         if gait_model is not None and not gait_model.is_file():
             raise InputError(f"{gait_model}: no such model file")
-        cfg = _config(config, topic, fsr_threshold, no_rrd)
+        cfg = _config(config, topic, fsr_threshold, no_rrd, accel_bias)
         if is_recording(inputs) and not scheduler:
             _single(inputs, out, mount, cfg, gait_model, as_json, force)
         else:

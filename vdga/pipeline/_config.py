@@ -46,6 +46,12 @@ class PipelineConfig:
         :class:`vdga.geometry.GyroOrientationSmoother` (centred 20 s window, constant gyro
         bias fitted): on simulated walks it brings the world-normal p95 from 1.6-2.3 deg to
         0.65-1.3 deg. It assumes a gyro bias that is constant over the recording.
+    accel_bias_m_s2 : tuple of 3 floats or None
+        The IMU's accelerometer bias in S, m/s^2, when known (``vdga process --accel-bias
+        FILE`` reads it from ``vdga calibrate-accel``'s file). The tilt correction then holds
+        it fixed instead of estimating it from the walk: on a straight walk a walk cannot tell
+        the bias from a tilt of the floor, which leaves about |b| / g of world-frame error
+        (docs/ground.md). None: estimated from the walk (turns make it observable).
     truth_metrics : bool
         When the recording carries the simulator's ``/truth/...`` topics, compare the ground
         plane, the heel strikes and the phase labels with them (summary.json ``vs_truth``).
@@ -67,6 +73,7 @@ class PipelineConfig:
     viz_frame_rate_hz: float = 5.0
     tilt_correction: str = "centred"
     orientation_smoothing: bool = True
+    accel_bias_m_s2: tuple[float, float, float] | None = None
     truth_metrics: bool = True
     phase_bins: int = 50
     gap_factor: float = 2.0
@@ -87,6 +94,12 @@ class PipelineConfig:
             raise ConfigError(
                 f"tilt_correction must be 'none', 'centred' or 'causal', got {self.tilt_correction!r}"
             )
+        if self.accel_bias_m_s2 is not None:
+            b = self.accel_bias_m_s2
+            if len(b) != 3 or not all(abs(float(v)) <= 2.0 for v in b):
+                raise ConfigError(
+                    f"accel_bias_m_s2 must be 3 numbers in m/s^2 (|b| <= 2), got {b!r}"
+                )
         if not self.gap_factor > 1.0:
             raise ConfigError(f"gap_factor must be > 1, got {self.gap_factor}")
         if not self.progress_every_s > 0:

@@ -582,7 +582,9 @@ class _Run:
         t0 = time.perf_counter()
         imu = self.imu
         try:
-            corr = TiltBiasCorrector(causal=mode == "causal").fit(
+            corr = TiltBiasCorrector(
+                causal=mode == "causal", accel_bias_m_s2=self.config.pipeline.accel_bias_m_s2
+            ).fit(
                 imu["t"], imu["quat"], imu["accel"]
             )
         except InputError as exc:
@@ -626,6 +628,9 @@ class _Run:
             "orientation_smoothing": smoothed,
             "tilt_rms_deg": float(corr.tilt_rms_deg_),
             "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_).tolist(),
+            "accel_bias_source": (
+                "given" if self.config.pipeline.accel_bias_m_s2 is not None else "estimated"
+            ),
         }
         self._tick("tilt_correction", t0)
 
