@@ -265,3 +265,18 @@ def test_smooth_if_consistent_keeps_a_matching_gyro_and_rejects_a_wrong_one():
     # A gyro in another frame (axes swapped) does not describe this orientation's motion.
     q_bad, change_bad = smooth_if_consistent(t_ns, q, gyro[:, [2, 0, 1]])
     assert q_bad is None and change_bad > 1.5
+
+
+def test_bias_step_blockwise_equals_one_least_squares(monkeypatch):
+    """The gyro-bias step solved block by block (QR of a running triangle) equals one dense
+    least-squares solve of the whole (3 M, 6) system."""
+    rng = np.random.default_rng(2)
+    m = 2500
+    Q = Rotation.from_rotvec(np.cumsum(0.02 * rng.standard_normal((m, 3)), axis=0))
+    dt = np.full(m - 1, 0.01)
+    r = 0.01 * rng.standard_normal((m, 3))
+    A = np.concatenate([np.zeros((1, 3, 3)), np.cumsum(Q[:-1].as_matrix() * dt[:, None, None], 0)])
+    M = np.concatenate([np.tile(np.eye(3), (m, 1)), A.reshape(-1, 3)], axis=1)
+    want = np.linalg.lstsq(M, -r.reshape(-1), rcond=None)[0]
+    monkeypatch.setattr(_smooth, "_BIAS_BLOCK", 700)  # several blocks, a short last one
+    np.testing.assert_allclose(_smooth._bias_step(Q, dt, r), want, rtol=1e-9, atol=1e-12)

@@ -214,3 +214,25 @@ def test_simulated_walk_30s(terrain):
     assert np.median(raw) > 2.0
     assert np.median(fixed) < 1.0 and np.median(fixed) < 0.4 * np.median(raw)
     assert np.median(live) < 0.7 * np.median(raw)
+
+
+@pytest.mark.parametrize("stride", [True, False])
+def test_filtered_basis_windowed_equals_whole_series_filter(stride):
+    """The sparse, window-by-window filtered knot basis equals the whole-series filter of the
+    dense basis (what the fit used before; the FFT's rounding aside) and is zero elsewhere."""
+    from vdga.geometry import _tilt
+
+    rng = np.random.default_rng(4)
+    fs, n = 100.0, 30000
+    t_s = np.arange(n) / fs
+    knots = np.linspace(0.0, t_s[-1], int(np.ceil(t_s[-1] / 5.0)) + 1)
+    half = 0.5 * fs * (1.0 + 0.3 * rng.random(n)) if stride else None
+    sig = 2.0 * fs
+    dense = _tilt._hat_basis(t_s, knots)
+    if stride:
+        dense = _tilt._stride_mean(dense, half)
+    dense = _tilt._lowpass(dense, sig)[::10]
+    sparse = _tilt._filtered_hat_basis(t_s, knots, half, sig, 10)
+    assert sparse.shape == dense.shape
+    assert sparse.nnz < 0.5 * dense.size  # banded, not dense
+    np.testing.assert_allclose(sparse.toarray(), dense, rtol=0, atol=1e-12)

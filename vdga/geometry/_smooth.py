@@ -39,6 +39,8 @@ __all__ = ["GyroOrientationSmoother", "smooth_if_consistent"]
 _MAX_OFFSETS = 100
 # Shortest segment on which a gyro bias is fitted, seconds.
 _MIN_BIAS_SPAN_S = 5.0
+# Samples per block of the gyro-bias least squares (bounded memory on long segments).
+_BIAS_BLOCK = 4096
 
 
 def _integrate(gyro_rad_s: np.ndarray, dt_s: np.ndarray) -> Rotation:
@@ -53,6 +55,32 @@ def _integrate(gyro_rad_s: np.ndarray, dt_s: np.ndarray) -> Rotation:
         Q = Rotation.concatenate([Q[:s], Q[:-s] * Q[s:]])
         s *= 2
     return Q
+
+
+def _bias_step(Q: Rotation, dt_s: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Least-squares ``(c, db)`` (6,) of ``c + A(k) db = -r(k)`` over the samples k, with
+    ``A(k) = sum_{i<k} Q(i) dt_i`` (3x3).
+
+    The (3 M, 6) system is reduced block by block (QR of the previous triangle stacked on the
+    next rows, the right-hand side as a 7th column), so its memory does not grow with the
+    segment's length; ``A`` is accumulated in the same order as one cumulative sum.
+    """
+    m = len(Q)
+    tri = np.zeros((0, 7))
+    carry = np.zeros((1, 3, 3))
+    for k0 in range(0, m, _BIAS_BLOCK):
+        k1 = min(m, k0 + _BIAS_BLOCK)
+        # A(k0 .. k1-1): the carry A(k0), then the running sum of this block's terms.
+        T = Q[k0 : k1 - 1].as_matrix() * dt_s[k0 : k1 - 1, None, None]
+        A = np.cumsum(np.concatenate([carry, T]), axis=0)
+        if k1 < m:
+            carry = A[-1:] + Q[k1 - 1].as_matrix()[None] * dt_s[k1 - 1]
+        rows = np.concatenate(
+            [np.tile(np.eye(3), (k1 - k0, 1)), A.reshape(-1, 3), -r[k0:k1].reshape(-1, 1)],
+            axis=1,
+        )
+        tri = np.linalg.qr(np.concatenate([tri, rows]), mode="r")
+    return np.linalg.lstsq(tri[:6, :6], tri[:6, 6], rcond=None)[0]
 
 
 class GyroOrientationSmoother(Estimator):
@@ -273,14 +301,7 @@ class GyroOrientationSmoother(Estimator):
                 # A(k) = sum_{i<k} Q(i) dt_i (3x3): linear least squares for a constant
                 # c and db making C^-1 D(k) exp(A(k) db) ~ exp(c) for every k.
                 r = (C.inv() * D).as_rotvec()
-                A = np.concatenate(
-                    [
-                        np.zeros((1, 3, 3)),
-                        np.cumsum(Q[:-1].as_matrix() * dts[:, None, None], axis=0),
-                    ]
-                )
-                M = np.concatenate([np.tile(np.eye(3), (ts.size, 1)), A.reshape(-1, 3)], axis=1)
-                sol = np.linalg.lstsq(M, -r.reshape(-1), rcond=None)[0]
+                sol = _bias_step(Q, dts, r)
                 b = b + sol[3:]
             if fit:
                 Q = _integrate(ws - b, dts)

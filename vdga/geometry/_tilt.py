@@ -135,6 +135,72 @@ def _piecewise_linear(t_s: np.ndarray, knots_s: np.ndarray, theta: np.ndarray) -
     return np.column_stack([np.interp(t_s, knots_s, theta[:, k]) for k in range(theta.shape[1])])
 
 
+def _filtered_hat_basis(
+    t_s: np.ndarray, knots_s: np.ndarray, half: np.ndarray | None, sigma: float, step: int
+):
+    """``L(_hat_basis(t_s, knots_s))[::step]`` as a sparse (CSC) matrix of shape (N/step, K).
+
+    ``L`` is the fit's low-pass: ``_lowpass(_stride_mean(x, half), sigma)``, or
+    ``_lowpass(x, sigma)`` when ``half`` is None. A knot's hat is zero outside its two
+    intervals, the stride mean widens that by at most ``max(half) + 1`` samples and the
+    Gaussian by its radius, so each block of ``_KNOT_BLOCK`` knots is filtered on that window
+    only: the values inside are those of the whole-series filter (the same cumulative sums,
+    the whole series' end normalisation; the FFT's rounding aside) and those outside are
+    zero. Memory and time are linear in the series' length.
+    """
+    from scipy import sparse
+
+    n, nk = t_s.size, knots_s.size
+    w = _gaussian_kernel(sigma)
+    radius = (w.size - 1) // 2
+    # The low-pass's normalisation at the series' ends (same branch as _lowpass).
+    if w.size >= 64 and n >= w.size:
+        norm = oaconvolve(np.ones(n), w, mode="same")
+    else:
+        norm = gaussian_filter1d(np.ones(n), sigma, mode="constant")
+    margin = radius + 2 + step + (int(np.ceil(np.max(half))) if half is not None else 0)
+    if half is not None:
+        idx = np.arange(n, dtype=float) + 0.5
+        lo = np.clip(idx - half, 0.0, n)
+        hi = np.clip(idx + half, 0.0, n)
+        j_lo = np.clip(np.floor(lo).astype(int), 0, n - 1)
+        j_hi = np.clip(np.floor(hi).astype(int), 0, n - 1)
+        f_lo, f_hi = (lo - j_lo)[:, None], (hi - j_hi)[:, None]
+        width = np.maximum(hi - lo, 1e-9)[:, None]
+    rows, cols, vals = [], [], []
+    for c0 in range(0, nk, _KNOT_BLOCK):
+        c1 = min(nk, c0 + _KNOT_BLOCK)
+        # Samples where the block's hats are nonzero, widened by the filter's reach.
+        i0 = int(np.searchsorted(t_s, knots_s[max(c0 - 1, 0)], side="left"))
+        i1 = int(np.searchsorted(t_s, knots_s[min(c1, nk - 1)], side="right"))
+        w0, w1 = max(i0 - margin, 0), min(i1 + margin, n)
+        w0 = -(-w0 // step) * step  # first decimated row at or after w0
+        x = _hat_basis(t_s[w0:w1], knots_s, slice(c0, c1))
+        if half is not None:
+            # _stride_mean on the window: the cumulative sums are zero before it and constant
+            # after it (the hats vanish there), so indices outside clip to its ends.
+            C = np.concatenate([np.zeros((1, c1 - c0)), np.cumsum(x, axis=0)], axis=0)
+            sl = slice(w0, w1)
+
+            def at(j, f, C=C, w0=w0, m=w1 - w0):
+                return C[np.clip(j - w0, 0, m)] * (1 - f) + C[np.clip(j + 1 - w0, 0, m)] * f
+
+            x = (at(j_hi[sl], f_hi[sl]) - at(j_lo[sl], f_lo[sl])) / width[sl]
+        if w.size >= 64 and x.shape[0] >= w.size:
+            y = oaconvolve(x, w[:, None], mode="same", axes=0)
+        else:
+            y = gaussian_filter1d(x, sigma, axis=0, mode="constant")
+        y = (y / norm[w0:w1, None])[::step]
+        r = np.arange(w0 // step, w0 // step + y.shape[0])
+        rows.append(np.repeat(r, c1 - c0))
+        cols.append(np.tile(np.arange(c0, c1), r.size))
+        vals.append(y.reshape(-1))
+    nz = len(range(0, n, step))
+    return sparse.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nz, nk)
+    )
+
+
 def _tilt_rotation(theta_xy: np.ndarray) -> Rotation:
     return Rotation.from_rotvec(np.column_stack([theta_xy, np.zeros(len(theta_xy))]))
 
@@ -320,12 +386,11 @@ class TiltBiasCorrector(Estimator):
         # The equations are decimated to ~10 Hz after the low-pass: neighbours are redundant.
         step = max(1, round(fs_hz / 10.0))
         s = slice(None, None, step)
-        # L(B) at the decimated rows, by blocks of knots: the whole (N, K) basis and its
-        # filtered copies would take hundreds of MB on a 10-minute series.
-        LBs = np.empty((len(range(n)[s]), nk))
-        for c0 in range(0, nk, _KNOT_BLOCK):
-            blk = slice(c0, min(nk, c0 + _KNOT_BLOCK))
-            LBs[:, blk] = L(_hat_basis(t_s, knots, blk))[s]
+        # L(B) at the decimated rows, as a sparse matrix: a knot's filtered hat is zero
+        # beyond its support widened by the stride mean and the Gaussian's radius, so each
+        # block of knots is filtered on that window only (the dense (N, K) basis grows with
+        # the square of the series' length: hundreds of MB on a 10-minute series).
+        LBs = _filtered_hat_basis(t_s, knots, half if self.stride_average else None, sig, step)
         # Near the ends the low-pass sees a truncated window (its unnormalised gain drops
         # to 1/2): those equations average fewer strides, so they count less and the
         # smoothness prior carries the tilt from the interior.
@@ -349,15 +414,32 @@ class TiltBiasCorrector(Estimator):
             # Mean weight 1: the balance between data and the priors does not depend on how
             # much of the walk turns.
             w /= w.mean()
-            rw = np.sqrt(np.concatenate([w[s], w[s]]))
-            nz = LBs.shape[0]
-            Z = np.zeros((nz, nk))
-            Zb = np.zeros((nz, 3))
-            # Small rotation d about x, y of the corrected frame: L[m]_xy changes by
-            # g (-d_y, d_x) ... so the residual L[m] = g (d_y, -d_x) + L[R_c]_xy db.
-            Ax = np.hstack([Z, g * LBs, LR[s, 0, :] if est_b else Zb]) * rw[:nz, None]
-            Ay = np.hstack([-g * LBs, Z, LR[s, 1, :] if est_b else Zb]) * rw[nz:, None]
-            y = np.concatenate([Lm[s, 0], Lm[s, 1]]) * rw
+            # Normal equations of the weighted system (rows x: [0, g L(B), L(R_c)_x] theta_y
+            # and b; rows y: [-g L(B), 0, L(R_c)_y]), formed from the sparse L(B) without the
+            # tall (2 N/10, 2K+3) matrices. Small rotation d about x, y of the corrected
+            # frame: L[m]_xy changes by g (-d_y, d_x) ... so the residual
+            # L[m] = g (d_y, -d_x) + L[R_c]_xy db.
+            ws = w[s]
+            LRx = LR[s, 0, :] if est_b else np.zeros((ws.size, 3))
+            LRy = LR[s, 1, :] if est_b else np.zeros((ws.size, 3))
+            yx, yy = Lm[s, 0], Lm[s, 1]
+            BtWB = (LBs.T @ LBs.multiply(ws[:, None])).toarray()
+            WB = LBs.T  # (K, nz) sparse
+            G = np.zeros((2 * nk + 3, 2 * nk + 3))
+            G[:nk, :nk] = g * g * BtWB
+            G[nk : 2 * nk, nk : 2 * nk] = g * g * BtWB
+            G[:nk, 2 * nk :] = -g * (WB @ (ws[:, None] * LRy))
+            G[nk : 2 * nk, 2 * nk :] = g * (WB @ (ws[:, None] * LRx))
+            G[2 * nk :, :nk] = G[:nk, 2 * nk :].T
+            G[2 * nk :, nk : 2 * nk] = G[nk : 2 * nk, 2 * nk :].T
+            G[2 * nk :, 2 * nk :] = LRx.T @ (ws[:, None] * LRx) + LRy.T @ (ws[:, None] * LRy)
+            rhs = np.concatenate(
+                [
+                    -g * (WB @ (ws * yy)),
+                    g * (WB @ (ws * yx)),
+                    LRx.T @ (ws * yx) + LRy.T @ (ws * yy),
+                ]
+            )
             reg = [
                 np.hstack([self.smoothness * g * D, np.zeros_like(D), np.zeros((len(D), 3))]),
                 np.hstack([np.zeros_like(D), self.smoothness * g * D, np.zeros((len(D), 3))]),
@@ -366,11 +448,8 @@ class TiltBiasCorrector(Estimator):
             R_ = np.vstack(reg)
             # Regularise the total (theta + step, b + step), not the step.
             x0 = np.concatenate([theta[:, 0], theta[:, 1], b])
-            rhs_reg = -R_ @ x0
-            # Normal equations: the priors keep them well conditioned, and they need no copy
-            # of the tall (2 N/10, 2K+3) system (tens of MB on a 10-minute series).
-            G = Ax.T @ Ax + Ay.T @ Ay + R_.T @ R_
-            rhs = Ax.T @ y[:nz] + Ay.T @ y[nz:] + R_.T @ rhs_reg
+            G += R_.T @ R_
+            rhs += R_.T @ (-R_ @ x0)
             sol = np.linalg.lstsq(G, rhs, rcond=None)[0]
             theta += np.column_stack([sol[:nk], sol[nk : 2 * nk]])
             if est_b:
