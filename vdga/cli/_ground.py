@@ -99,6 +99,12 @@ def register(app: typer.Typer) -> None:
             "--tilt-correction/--no-tilt-correction",
             help="Remove the IMU's slowly varying tilt bias from the orientation (world columns).",
         ),
+        accel_bias: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--accel-bias",
+            help="The IMU's accelerometer bias (YAML from `vdga calibrate-accel`) for the tilt "
+            "correction: sharper world-frame floor tilt on straight walks.",
+        ),
     ) -> None:
         """Ground plane of every depth frame (camera and world frame) -> ground.csv.
 
@@ -111,8 +117,16 @@ def register(app: typer.Typer) -> None:
         import dataclasses
 
         from vdga.ground import GroundConfig
-        from vdga.io import find_sidecar_mount, open_recording, parse_topic_overrides, read_mount
+        from vdga.io import (
+            find_sidecar_mount,
+            open_recording,
+            parse_topic_overrides,
+            read_accel_bias,
+            read_mount,
+        )
         from vdga.pipeline import ground_table
+
+        bias = read_accel_bias(accel_bias)[0] if accel_bias is not None else None
 
         if mount is None:
             mount = find_sidecar_mount(rec)
@@ -130,8 +144,9 @@ def register(app: typer.Typer) -> None:
         tm = parse_topic_overrides(topic)
         with open_recording(rec, tm) as r:
             table = ground_table(
-                r, m, cfg, random_state=seed, progress=progress, tilt_correction=tilt_correction
-            )
+                r, m, cfg, random_state=seed, progress=progress,
+                tilt_correction=tilt_correction, accel_bias_m_s2=bias,
+            )  # fmt: skip
         if show:
             sys.stderr.write("\r\033[K")
         write_ground_csv(out, table)

@@ -120,6 +120,7 @@ def imu_orientation_series(
     gyro_rad_s: np.ndarray,
     *,
     tilt_correction: bool = True,
+    accel_bias_m_s2=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The IMU orientation ``vdga ground`` uses: tilt-corrected and gyro-smoothed (offline).
 
@@ -139,6 +140,9 @@ def imu_orientation_series(
         Specific force and angular velocity in S.
     tilt_correction : bool
         False returns the series unchanged.
+    accel_bias_m_s2 : array-like, shape (3,), optional
+        The accelerometer's known bias in S, m/s^2, held fixed by the tilt fit
+        (``TiltBiasCorrector(accel_bias_m_s2=...)``); None estimates it from the walk.
 
     Returns
     -------
@@ -149,7 +153,7 @@ def imu_orientation_series(
     if tilt_correction and t.size >= 2 and t[-1] - t[0] >= 4 * NS_PER_S:
         from vdga.geometry import TiltBiasCorrector, smooth_if_consistent
 
-        tilt = TiltBiasCorrector().fit(t, q, accel_m_s2)
+        tilt = TiltBiasCorrector(accel_bias_m_s2=accel_bias_m_s2).fit(t, q, accel_m_s2)
         q = tilt.correct(t, q)
         # The same offline chain as `vdga process` (pipeline.orientation_smoothing).
         q_s, _ = smooth_if_consistent(t, q, gyro_rad_s)
@@ -399,6 +403,7 @@ def ground_table(
     random_state: int = 0,
     progress=None,
     tilt_correction: bool = True,
+    accel_bias_m_s2=None,
 ) -> dict:
     """Run the ground pass over a recording's depth frames (``vdga ground``, tools/eval_ground).
 
@@ -418,6 +423,8 @@ def ground_table(
         Called every batch.
     tilt_correction : bool
         Tilt-correct and smooth the orientation first (:func:`imu_orientation_series`).
+    accel_bias_m_s2 : array-like, shape (3,), optional
+        The accelerometer's known bias for the tilt correction (m/s^2, frame S).
 
     Returns
     -------
@@ -443,7 +450,7 @@ def ground_table(
         if fin.sum() >= 2:
             imu_t, imu_q = imu_orientation_series(
                 imu.stamp_ns[fin], imu.quat_xyzw[fin], imu.accel_m_s2[fin], imu.gyro_rad_s[fin],
-                tilt_correction=tilt_correction,
+                tilt_correction=tilt_correction, accel_bias_m_s2=accel_bias_m_s2,
             )  # fmt: skip
     total = rec.topics.get(rec.topic_map.depth, ("", 0))[1]
     gp = GroundPass(camera=camera, mount=mount, config=config, random_state=random_state)
