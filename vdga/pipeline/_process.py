@@ -16,7 +16,6 @@ kept; the IMU and FSR series are small and kept whole):
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -40,7 +39,6 @@ __all__ = ["ProcessResult", "process_recording"]
 _BATCH = 64
 #: A depth frame waits at most this long (newest depth stamp minus its own) for the IMU.
 _LOOKAHEAD_NS = 500_000_000
-_NAN3 = np.full(3, np.nan)
 #: Samples per block when the series go to Rerun.
 _SERIES_BLOCK = 8192
 
@@ -371,32 +369,14 @@ class _Run:
     def _orientations(self, stamps_ns: np.ndarray) -> np.ndarray:
         """R_WC (B, 3, 3) of a batch of depth stamps; NaN where the IMU does not cover it.
 
-        R_WC = R_WS(t_cam + timeshift) R_SC (DESIGN.md "Ground plane output"), through
-        :func:`vdga.geometry.camera_orientation` (slerp; IMU gaps > 0.1 s are not bridged),
-        on the IMU samples collected so far.
+        The ground pass's orientation (:func:`vdga.pipeline.camera_orientations`: slerp on a
+        window of the IMU samples collected so far; clamped within 0.05 s of their ends, none
+        beyond; IMU gaps > 0.1 s are not bridged).
         """
-        out = np.full((len(stamps_ns), 3, 3), np.nan)
         if self.mount is None or self._imu_buf.n < 2:
-            return out
-        from vdga.geometry import camera_orientation
-
+            return np.full((len(stamps_ns), 3, 3), np.nan)
         b = self._imu_buf.arrays()
-        t = b["t"]
-        q = stamps_ns + self.shift_ns
-        # Slice the IMU series to the batch's window (two samples of margin each side): the
-        # interpolation then costs the same on a 10-minute walk as on a 10-second one.
-        lo = max(int(np.searchsorted(t, q.min(), side="right")) - 3, 0)
-        hi = min(int(np.searchsorted(t, q.max(), side="left")) + 3, len(t))
-        ts, qs = t[lo:hi], b["quat"][lo:hi]
-        fin = np.isfinite(qs).all(axis=1) & (np.linalg.norm(qs, axis=1) > 1e-9)
-        ts, qs = ts[fin], qs[fin]
-        if ts.size < 2:
-            return out
-        R_WC, valid = camera_orientation(ts, qs, stamps_ns, self.mount)
-        # Outside the samples' range the interpolation would clamp (extrapolate): not valid.
-        valid &= (q >= ts.min()) & (q <= ts.max())
-        out[valid] = R_WC.as_matrix()[valid]
-        return out
+        return self._gp.orientations(b["t"], b["quat"], stamps_ns)
 
     def _pass(self, rec, kinds: set, total: int) -> None:
         """The one streaming pass: IMU/FSR collected, depth frames estimated as they are ready.
@@ -456,10 +436,12 @@ class _Run:
             self._end_depth()
 
     def _start_depth(self, total: int) -> None:
-        from vdga.ground import NormalRansacGround
+        from vdga.pipeline._ground_pass import GroundPass
 
         cfg = self.config
-        self._est = NormalRansacGround(config=cfg.ground, random_state=0)
+        self._gp = GroundPass(
+            camera=self.camera, mount=self.mount, config=cfg.ground, random_state=0
+        )
         if self.mount is None:
             self.skip("world frame: no mount calibration (nx, ny, nz and inclinations empty)")
         elif self.counts["imu"] == 0:
@@ -481,7 +463,7 @@ class _Run:
         perf = time.perf_counter
         cfg = self.config
         st = self._st
-        est, camera, viz, frames = self._est, self.camera, self.viz, self.frames
+        gp, viz, frames = self._gp, self.viz, self.frames
         b = perf()
         stamps = np.fromiter((r.stamp_ns for r in batch), np.int64, len(batch))
         R_WC_all = self._orientations(stamps)
@@ -491,27 +473,14 @@ class _Run:
         for k, r in enumerate(batch):
             f0 = perf()
             R_WC = R_WC_all[k]
-            has_R = R_WC[0, 0] == R_WC[0, 0]  # NaN check, cheap
-            # Gravity (down) in the camera frame: the estimator's horizontal prior.
-            gravity_c = -R_WC[2] if has_R else None
-            try:
-                est.estimate(r.depth_m, camera, gravity_c=gravity_c)
-                plane = est.plane_
-                status = plane.status
-            except InputError as exc:
-                # The estimator's contract is a status, not an exception; keep going.
-                self._n_exc += 1
-                logger.warning("frame %d: %s", r.stamp_ns, exc)
-                plane, status = None, FrameStatus.INVALID_FRAME
+            # The ground pass's per-frame part: gravity prior, estimate, world normal.
+            row = gp.frame(r, R_WC)
+            plane, has_R = row.plane, row.has_orientation
+            n_c, n_w, h = row.normal_c, row.normal_w, row.height_m
             f1 = perf()
-            ok = status == FrameStatus.OK
-            if ok:
-                n_c = np.asarray(plane.normal_c, dtype=np.float64)
-                h = float(plane.height_m)
-                n_w = R_WC @ n_c if has_R else _NAN3
-            else:
-                n_c = n_w = _NAN3
-                h = math.nan
+            ok = row.status == FrameStatus.OK
+            if plane is None:
+                self._n_exc += 1
             if not has_R:
                 self._n_no_orientation += 1
             # The 3-D views (pose, plane patch, depth image, cloud) at most viz_hz of sensor
@@ -527,14 +496,12 @@ class _Run:
                     viz.log_plane(r.stamp_ns, n_w, h, T)
                 viz.log_depth(r.stamp_ns, r.depth_m)
                 if plane is not None:
-                    viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
+                    viz.log_cloud(r.stamp_ns, gp.estimator_.points_c_, gp.estimator_.inlier_mask_)
             f2 = perf()
-            inl = int(plane.inliers) if plane is not None else 0
-            ratio = float(plane.inlier_ratio) if plane is not None else math.nan
-            quality = float(getattr(plane, "quality", math.nan)) if plane is not None else math.nan
             frames.append(
-                stamp_ns=r.stamp_ns, status=STATUS_CODES[status], normal_w=n_w, normal_c=n_c,
-                height_m=h, inliers=inl, inlier_ratio=ratio, quality=quality, ms=(f2 - f0) * 1e3,
+                stamp_ns=r.stamp_ns, status=STATUS_CODES[row.status], normal_w=n_w, normal_c=n_c,
+                height_m=h, inliers=row.inliers, inlier_ratio=row.inlier_ratio,
+                quality=row.quality, ms=(f2 - f0) * 1e3,
             )  # fmt: skip
             f3 = perf()
             t_ground += f1 - f0
