@@ -156,6 +156,19 @@ def sniff_format(path: str | Path) -> str:
     raise RecordingError(path, f"file is {what} (suffix {suffix!r}); {_EXPECTED}")
 
 
+def _compact_ros1_index(reader: Any) -> None:
+    """Swap AnyReader's (unopened) ROS1 readers for the compact-index one (vdga.io._rosbag1):
+    rosbags' per-message index objects grow with the recording (~70 MB on 10 minutes)."""
+    from rosbags.rosbag1 import Reader as Reader1
+
+    from vdga.io._rosbag1 import CompactReader1, compact_index_supported
+
+    if compact_index_supported():
+        reader.readers = [
+            CompactReader1(r.path) if type(r) is Reader1 else r for r in reader.readers
+        ]
+
+
 def open_recording(path: str | Path, topics: TopicMap = TopicMap()) -> Recording:  # noqa: B008
     """Open a recording for streaming reads.
 
@@ -230,6 +243,8 @@ class Recording:
         with _mapped(self.path):
             try:
                 reader = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+                if self.format == "ros1":
+                    _compact_ros1_index(reader)
                 reader.open()
             except FileNotFoundError as exc:  # rosbags: a ROS2 file listed in metadata.yaml is gone
                 raise RecordingError(self.path, f"missing part of the recording: {exc}") from None

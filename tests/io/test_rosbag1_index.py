@@ -1,0 +1,66 @@
+"""The compact ROS1 index (vdga.io._rosbag1) reads exactly what rosbags' own reader reads."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rosbags.rosbag1 import Reader, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from vdga.io import open_recording
+from vdga.io._rosbag1 import CompactReader1
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    """Three topics over many small chunks, with equal stamps across topics, a topic whose
+    stamps go back in time, and a topic with no message."""
+    path = tmp_path_factory.mktemp("bag") / "mixed.bag"
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    Float32 = ts.types["std_msgs/msg/Float32"]
+    rng = np.random.default_rng(0)
+    with Writer(path) as w:
+        w.chunk_threshold = 600  # a few dozen messages per chunk
+        conns = [
+            w.add_connection(t, "std_msgs/msg/Float32", typestore=ts) for t in ("/a", "/b", "/c")
+        ]
+        w.add_connection("/empty", "std_msgs/msg/Float32", typestore=ts)
+        for i in range(3000):
+            k = int(rng.integers(3))
+            stamp = 1_000_000_000 + 10_000_000 * (i // 3)  # ties across topics
+            if k == 2 and i % 7 == 0:
+                stamp -= 50_000_000  # /c sometimes late (out of order in the file)
+            w.write(conns[k], stamp, ts.serialize_ros1(Float32(float(i)), Float32.__msgtype__))
+    return path
+
+
+def _read(reader_cls, path, topics=None, **kw):
+    with reader_cls(path) as r:
+        conns = [c for c in r.connections if topics is None or c.topic in topics]
+        counts = {c.topic: c.msgcount for c in r.connections}
+        msgs = [(c.topic, t, bytes(d)) for c, t, d in r.messages(connections=conns, **kw)]
+        return counts, msgs, r.message_count, r.start_time, r.end_time
+
+
+@pytest.mark.parametrize(
+    ("topics", "kw"),
+    [
+        (None, {}),
+        ({"/c", "/a"}, {}),
+        ({"/b"}, {}),
+        (None, {"start": 1_500_000_000, "stop": 2_000_000_000}),
+    ],
+)
+def test_same_messages_in_the_same_order_as_rosbags(bag, topics, kw):
+    want = _read(Reader, bag, topics, **kw)
+    got = _read(CompactReader1, bag, topics, **kw)
+    assert len(want[1]) > 100
+    assert got == want
+
+
+def test_open_recording_uses_the_compact_index(bag):
+    with open_recording(bag) as rec:
+        assert type(rec._reader.readers[0]) is CompactReader1
+        assert rec.topics["/a"][1] + rec.topics["/b"][1] + rec.topics["/c"][1] == 3000
+        assert rec.topics["/empty"][1] == 0
+        assert sum(1 for _ in rec.messages(["/a", "/b", "/c"])) == 3000

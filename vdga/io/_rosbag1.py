@@ -1,0 +1,174 @@
+"""rosbags' ROS1 reader with a compact message index (numpy columns, 16 bytes a message).
+
+rosbags keeps one ``IndexData`` named tuple per message (~180 bytes with its integers): on a
+10-minute recording of this device (400,000 messages with the simulator's truth) that is
+~70 MB held for the whole read, growing with the recording's length. This subclass parses
+the same index records into arrays (stamp, chunk number, offset) and merges the requested
+connections by a stable sort on the stamps, which yields the messages in exactly the order
+of rosbags' ``heapq.merge`` over its per-connection sorted lists (ties: connection order,
+then file order). Everything else (header parsing, chunks, errors) is rosbags' own code.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Collection, Generator
+from io import BytesIO
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag1 import reader as _r1
+
+__all__ = ["CompactReader1", "compact_index_supported"]
+
+#: Messages whose index entries are turned into Python objects at a time while streaming.
+_ENTRY_BLOCK = 4096
+_IDX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
+
+
+def compact_index_supported() -> bool:
+    """Whether the installed rosbags has the reader internals this subclass relies on."""
+    names = ("Header", "RecordType", "ReaderError", "Connection", "read_bytes", "read_uint32",
+             "deserialize_uint32")  # fmt: skip
+    return all(hasattr(_r1, n) for n in names) and all(
+        hasattr(_r1.Reader, n) for n in ("read_index_data", "read_chunk", "messages", "open")
+    )
+
+
+class CompactReader1(_r1.Reader):
+    """``rosbags.rosbag1.Reader`` whose per-message index is three numpy columns."""
+
+    def __init__(self, path: Any) -> None:
+        super().__init__(path)
+        self._chunk_no: dict[int, int] = {}
+        self._parts: dict[int, list[tuple[np.ndarray, int]]] = {}
+        self._idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._chunk_pos = np.zeros(0, np.int64)
+
+    def open(self) -> None:
+        """rosbags' open, with the index data collected into arrays."""
+        self._parts, self._chunk_no = {}, {}
+        super().open()  # calls read_index_data per index record; its lists stay empty
+        self._chunk_pos = np.array([c.pos for c in self.chunk_infos], dtype=np.int64)
+        idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for conn in self.connections:
+            parts = self._parts.get(conn.id, [])
+            if parts:
+                rec = np.concatenate([p for p, _ in parts])
+                chunk = np.concatenate([np.full(p.size, c, dtype=np.int32) for p, c in parts])
+                t = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
+                # rosbags sorts each connection's list by time only (a stable sort).
+                order = np.argsort(t, kind="stable")
+                idx[conn.id] = (t[order], chunk[order], rec["offset"][order])
+            else:
+                e = np.zeros(0, np.int64)
+                idx[conn.id] = (e, np.zeros(0, np.int32), np.zeros(0, np.uint32))
+        self._parts = {}
+        self._idx = idx
+        self.indexes = {}
+        self.connections = [
+            _r1.Connection(*x[0:5], int(idx[x.id][0].size), *x[6:]) for x in self.connections
+        ]
+
+    def close(self) -> None:
+        self._idx = {}
+        super().close()
+
+    def read_index_data(self, pos: int, indexes: Any) -> None:
+        """Parse one index-data record (rosbags' checks) into an array, not into ``indexes``."""
+        assert self.bio
+        buf = self.bio.read(55)
+        if not self.index_data_header_offsets:
+            # rosbags' walk over the record header's fields (their order is not fixed).
+            (size,) = _r1.deserialize_uint32(buf, 0)
+            assert size == 47
+            i, connpos, countpos = 4, -1, -1
+            while i < size:
+                char = buf[i + 6]
+                if char == 61:  # ord(b'=')
+                    assert buf[i + 7] == 4
+                    i += 8
+                elif char == 114:  # ord(b'r')
+                    if (ver := buf[i + 8]) != 1:
+                        raise _r1.ReaderError(f"IDXDATA version {ver} is not supported.")
+                    i += 12
+                elif char == 110:  # ord(b'n')
+                    connpos = i + 9
+                    i += 13
+                else:
+                    assert char == 117  # ord(b'u')
+                    countpos = i + 10
+                    i += 14
+            self.index_data_header_offsets = (connpos, countpos)
+        connpos, countpos = self.index_data_header_offsets
+        (conn,) = _r1.deserialize_uint32(buf, connpos)
+        (count,) = _r1.deserialize_uint32(buf, countpos)
+        (size,) = _r1.deserialize_uint32(buf, 51)
+        assert size == count * 12
+        data = self.bio.read(size)
+        assert len(data) == size
+        chunk = self._chunk_no.setdefault(pos, len(self._chunk_no))
+        self._parts.setdefault(conn, []).append(
+            (np.frombuffer(data, dtype=_IDX_DTYPE).copy(), chunk)
+        )
+
+    def messages(
+        self,
+        connections: Collection[Any] = (),
+        start: int | None = None,
+        stop: int | None = None,
+    ) -> Generator[tuple[Any, int, bytes], None, None]:
+        """rosbags' ``messages``, merging the compact per-connection indexes."""
+        self._check_open()
+        assert self.bio
+        if not connections:
+            connections = self.connections
+        connmap = {x.id: x for x in self.connections}
+        cols = [self._idx[x.id] for x in connections]
+        if not cols:
+            return
+        t = np.concatenate([c[0] for c in cols])
+        ch = np.concatenate([c[1] for c in cols])
+        off = np.concatenate([c[2] for c in cols])
+        # heapq.merge of sorted lists = a stable sort of their concatenation (ties keep the
+        # connection order, then each list's order).
+        order = np.argsort(t, kind="stable")
+        chunk_pos = self._chunk_no_to_pos()
+        for b0 in range(0, order.size, _ENTRY_BLOCK):
+            sel = order[b0 : b0 + _ENTRY_BLOCK]
+            for time, cno, offset in zip(
+                t[sel].tolist(), ch[sel].tolist(), off[sel].tolist(), strict=True
+            ):
+                if start is not None and time < start:
+                    continue
+                if stop is not None and time >= stop:
+                    return
+                pos = chunk_pos[cno]
+                if self.current_chunk[0] != pos:
+                    self.current_chunk[1].close()
+                    chunk_header = self.chunks[pos]
+                    _ = self.bio.seek(chunk_header.datapos)
+                    rawbytes = chunk_header.decompressor(
+                        _r1.read_bytes(self.bio, chunk_header.datasize)
+                    )
+                    self.current_chunk = (pos, BytesIO(rawbytes))
+                chunk = self.current_chunk[1]
+                _ = chunk.seek(offset)
+                while True:
+                    header = _r1.Header.read(chunk)
+                    have = header.get_uint8("op")
+                    if have != _r1.RecordType.CONNECTION:
+                        break
+                    _ = chunk.seek(_r1.read_uint32(chunk), os.SEEK_CUR)
+                if have != _r1.RecordType.MSGDATA:
+                    raise _r1.ReaderError("Expected to find message data.")
+                data = _r1.read_bytes(chunk, _r1.read_uint32(chunk))
+                connection = connmap[header.get_uint32("conn")]
+                assert time == header.get_time("time")
+                yield connection, time, data
+
+    def _chunk_no_to_pos(self) -> list[int]:
+        pos = [0] * len(self._chunk_no)
+        for p, k in self._chunk_no.items():
+            pos[k] = p
+        return pos
