@@ -8,6 +8,7 @@ estimated mount ``q_CS`` and 34.9 ms offset) and normative walking data. Load fr
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -278,6 +279,13 @@ class ImuSimConfig:
         dissertation saw ~3 deg from the magnetometer-aided fusion).
     inclination_bias_timescale_s : float
         Typical period of that bias' variation.
+    accel_bias_m_s2 : tuple of 3 floats or None
+        This device's accelerometer bias, frame S, m/s^2 (measured = gain * true + bias +
+        noise). None draws it at turn-on from ``accel_bias_sd_m_s2``; a tuple fixes it, so
+        that a walk and a static multi-pose recording of "the same device" share it (the
+        random draw still happens, so other streams of a seed are unchanged).
+    accel_gain : tuple of 3 floats
+        Per-axis gain (scale factor) of the accelerometer, 1 = ideal.
     """
 
     rate_hz: float = 100.0
@@ -288,6 +296,24 @@ class ImuSimConfig:
     orientation_noise_deg: float = 0.3
     inclination_bias_deg: float = 3.0
     inclination_bias_timescale_s: float = 40.0
+    accel_bias_m_s2: tuple[float, float, float] | None = None
+    accel_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        for name in ("accel_bias_m_s2", "accel_gain"):
+            v = getattr(self, name)
+            if v is None and name == "accel_bias_m_s2":
+                continue
+            try:
+                t = tuple(float(x) for x in v)
+            except (TypeError, ValueError):
+                t = ()
+            if len(t) != 3 or not all(math.isfinite(x) for x in t):
+                raise ConfigError(f"imu.{name} must be 3 finite numbers, got {v!r}")
+            # Frozen: store a tuple of floats even when given a list or an array.
+            object.__setattr__(self, name, t)
+        if not all(0.5 < g < 1.5 for g in self.accel_gain):
+            raise ConfigError(f"imu.accel_gain must lie within 0.5-1.5, got {self.accel_gain}")
 
 
 @dataclass(frozen=True)
@@ -543,6 +569,11 @@ def _build(cls: type, data: Any, where: str) -> Any:
         sub = f"{where}.{name}"
         if dataclasses.is_dataclass(default):
             kwargs[name] = _build(type(default), value, sub)
+        elif default is None and name == "accel_bias_m_s2":
+            # Optional vector: null keeps the random draw, else 3 numbers (checked by the class).
+            if value is not None and (not isinstance(value, list | tuple) or len(value) != 3):
+                raise ConfigError(f"{sub}: expected null or a list of 3 numbers, got {value!r}")
+            kwargs[name] = None if value is None else tuple(value)
         elif isinstance(default, tuple):
             if not isinstance(value, list | tuple) or len(value) != len(default):
                 raise ConfigError(

@@ -71,9 +71,10 @@ def _eval_slow(params, t: np.ndarray) -> np.ndarray:
 class ImuModel:
     """BNO055-like measurements from the true kinematics.
 
-    Gyro and accelerometer: truth + constant turn-on bias + white noise. Orientation: truth
-    with a slowly varying tilt (about world x and y; the inclination error of a
-    magnetometer-aided fusion) and white noise. Noise streams are per channel so that the
+    Gyro: truth + constant turn-on bias + white noise; accelerometer: per-axis gain x truth
+    + constant bias (drawn at turn-on, or fixed by ``config.accel_bias_m_s2``) + white noise.
+    Orientation: truth with a slowly varying tilt (about world x and y; the inclination error
+    of a magnetometer-aided fusion) and white noise. Noise streams are per channel so that the
     values do not depend on the window length.
     """
 
@@ -82,6 +83,11 @@ class ImuModel:
         c = config
         self.gyro_bias = rng.normal(0.0, c.gyro_bias_sd_rad_s, 3)
         self.accel_bias = rng.normal(0.0, c.accel_bias_sd_m_s2, 3)
+        if c.accel_bias_m_s2 is not None:
+            # Drawn first all the same: the streams below (and so every other value of a
+            # seed) stay bit-identical whether or not the bias is fixed.
+            self.accel_bias = np.asarray(c.accel_bias_m_s2, dtype=float)
+        self.accel_gain = np.asarray(c.accel_gain, dtype=float)
         self._tilt = _slow_process(rng, 2, c.inclination_bias_timescale_s)
         seeds = rng.integers(0, 2**63 - 1, 3)
         self._rng_gyro, self._rng_accel, self._rng_quat = (
@@ -128,7 +134,7 @@ class ImuModel:
             + self._rng_gyro.normal(0.0, c.gyro_noise_sd_rad_s, (n, 3))
         )
         accel = (
-            specific_force(R_w_s, accel_w)
+            self.accel_gain * specific_force(R_w_s, accel_w)
             + self.accel_bias
             + self._rng_accel.normal(0.0, c.accel_noise_sd_m_s2, (n, 3))
         )
