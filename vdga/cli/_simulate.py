@@ -1,4 +1,4 @@
-"""`vdga simulate walk|calibration`: the sub-app; each command lives in its own module."""
+"""`vdga simulate walk|calibration|static`: the sub-app; each command lives in its own module."""
 
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ simulate_app = typer.Typer(
 
 def register(app: typer.Typer) -> None:
     """Add `vdga simulate ...` to the `vdga` app."""
-    from vdga.cli import _simulate_calibration, _simulate_walk
+    from vdga.cli import _simulate_calibration, _simulate_static, _simulate_walk
 
     _simulate_walk.register(simulate_app)
     _simulate_calibration.register(simulate_app)
+    _simulate_static.register(simulate_app)
     app.add_typer(simulate_app, name="simulate")

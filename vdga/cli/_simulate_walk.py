@@ -38,6 +38,13 @@ def register(app: typer.Typer) -> None:
         cadence_sd: float | None = typer.Option(
             None, "--cadence-sd", help="SD of the smoothly varying stride frequency (default 0.11)."
         ),
+        accel_bias: str | None = typer.Option(
+            None,
+            "--accel-bias",
+            metavar="BX,BY,BZ",
+            help="Fix the accelerometer bias, m/s^2, frame S (default: drawn from the seed); "
+            "the same value as a `vdga simulate static` recording makes them one device.",
+        ),
         config: Path | None = typer.Option(  # noqa: B008
             None, "--config", help="YAML file of WalkConfig fields (options above override it)."
         ),
@@ -78,6 +85,11 @@ def register(app: typer.Typer) -> None:
             gait["cadence_sd_hz"] = cadence_sd
         if gait:
             top["gait"] = dataclasses.replace(cfg.gait, **gait)
+        if accel_bias is not None:
+            from vdga.cli._simulate_static import parse_vector3
+
+            bias = parse_vector3(accel_bias, "--accel-bias")
+            top["imu"] = dataclasses.replace(cfg.imu, accel_bias_m_s2=bias)
         cfg = cfg.replace(**top)
         if print_config:
             import yaml

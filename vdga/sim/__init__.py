@@ -5,7 +5,8 @@ device's format (DESIGN.md) with the truth on ``/truth/...`` topics and the true
 ``<stem>.mount.yaml``. The pieces are reusable: :class:`WalkSimulator` yields the same data
 window by window in memory, :func:`render_depth` / :class:`DepthRenderer` ray-cast ToF depth
 of any mesh. ``simulate_calibration`` (the calibration area's module) simulates a hand-held
-checkerboard sequence.
+checkerboard sequence; ``simulate_static_poses`` the unit resting in several orientations
+(the accelerometer-bias calibration's input).
 """
 
 from vdga.sim._calibration import CalibrationSimConfig, CalibrationSimResult, simulate_calibration
@@ -22,6 +23,14 @@ from vdga.sim._config import (
 )
 from vdga.sim._depth import DepthRenderer, RenderedFrame, render_depth
 from vdga.sim._sensors import FsrModel, ImuModel, mount_calibration, specific_force
+from vdga.sim._static import (
+    StaticPosesConfig,
+    StaticPosesResult,
+    StaticPosesSequence,
+    make_static_poses,
+    pose_directions,
+    simulate_static_poses,
+)
 from vdga.sim._template import (
     REAL_ACCEL_STATS,
     REAL_GYRO_PROFILE_RAD_S,
@@ -53,6 +62,9 @@ __all__ = [
     "RenderedFrame",
     "SimWalkResult",
     "SimWindow",
+    "StaticPosesConfig",
+    "StaticPosesResult",
+    "StaticPosesSequence",
     "Terrain",
     "TerrainConfig",
     "WalkConfig",
@@ -60,13 +72,16 @@ __all__ = [
     "WalkSimulator",
     "box_mesh",
     "cycle_profile",
+    "make_static_poses",
     "make_terrain",
     "mount_calibration",
     "mount_path_for",
     "parse_terrain",
+    "pose_directions",
     "render_depth",
     "shank_template",
     "simulate_calibration",
+    "simulate_static_poses",
     "simulate_walk",
     "specific_force",
 ]
