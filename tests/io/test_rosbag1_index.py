@@ -64,3 +64,20 @@ def test_open_recording_uses_the_compact_index(bag):
         assert rec.topics["/a"][1] + rec.topics["/b"][1] + rec.topics["/c"][1] == 3000
         assert rec.topics["/empty"][1] == 0
         assert sum(1 for _ in rec.messages(["/a", "/b", "/c"])) == 3000
+
+
+def test_read_truth_selected_fields(sim_walk_level):
+    """read_truth(kinds) returns the same arrays as a full read for the fields asked for, and
+    None for the others."""
+    path, _ = sim_walk_level
+    with open_recording(path) as rec:
+        full = rec.read_truth()
+        part = rec.read_truth({"camera_pose", "heel_strike_ns", "ground_visible"})
+    assert part.imu_pose is None and part.gait_phase is None and part.ground_plane is None
+    assert full.imu_pose is not None and full.heel_strike_ns.size > 0
+    np.testing.assert_array_equal(part.heel_strike_ns, full.heel_strike_ns)
+    for name in ("camera_pose", "ground_visible"):
+        a, b = getattr(part, name), getattr(full, name)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+        assert a[1].dtype == b[1].dtype

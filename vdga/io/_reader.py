@@ -493,50 +493,71 @@ class Recording:
             i += 1
         return t[:i], v[:i]
 
-    def read_truth(self) -> TruthSeries:
-        """Ground truth of a simulator recording; fields are None for absent topics."""
+    def read_truth(self, kinds: Collection[str] | None = None) -> TruthSeries:
+        """Ground truth of a simulator recording; fields are None for absent topics.
+
+        Parameters
+        ----------
+        kinds : collection of str, optional
+            Only these :class:`TruthSeries` fields (e.g. ``{"camera_pose", "gait_phase"}``);
+            default all. The others stay None (the IMU's pose alone is 8 MB per 10 minutes).
+
+        The values go straight into arrays sized from the topics' message counts (no
+        per-message Python objects kept), so reading holds about what it returns.
+        """
         out: dict[str, Any] = {}
         present = {
             k: topic
             for k, topic in TRUTH_TOPICS.items()
             if self.topics.get(topic, ("",))[0] == TRUTH_MSGTYPES[k]
+            and (kinds is None or k in kinds or (k == "heel_strike" and "heel_strike_ns" in kinds))
         }
         if not present:
             return TruthSeries()
-        stamps: dict[str, list[int]] = {k: [] for k in present}
-        vals: dict[str, list[Any]] = {k: [] for k in present}
+        width = {"camera_pose": 7, "imu_pose": 7, "ground_plane": 4}
+        n = {k: self.topics[topic][1] for k, topic in present.items()}
+        stamps = {k: np.empty(n[k], dtype=np.int64) for k in present}
+        vals = {
+            k: np.empty((n[k], width[k]) if k in width else n[k], dtype=np.float64)
+            for k in present
+            if k != "heel_strike"
+        }
+        count = dict.fromkeys(present, 0)
         key_of = {topic: k for k, topic in present.items()}
         for topic, log_ns, m in self.messages(list(present.values())):
             k = key_of[topic]
+            i = count[k]
+            if i >= n[k]:  # more messages than the index counted: cannot happen, but be safe
+                continue
+            count[k] = i + 1
             if k in ("camera_pose", "imu_pose"):
                 p, q = m.pose.position, m.pose.orientation
-                stamps[k].append(header_ns(m))
-                vals[k].append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+                stamps[k][i] = header_ns(m)
+                vals[k][i] = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
             elif k == "heel_strike":
-                stamps[k].append(int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec))
+                stamps[k][i] = int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec)
             elif k == "ground_plane":
-                stamps[k].append(log_ns)
-                vals[k].append(np.asarray(m.coef, dtype=np.float64))
+                stamps[k][i] = log_ns
+                vals[k][i] = np.asarray(m.coef, dtype=np.float64)
             else:
-                stamps[k].append(log_ns)
-                vals[k].append(m.data)
+                stamps[k][i] = log_ns
+                vals[k][i] = m.data
         from scipy.spatial.transform import Rotation
 
         for k in present:
-            t = np.asarray(stamps[k], dtype=np.int64)
+            t = stamps[k][: count[k]]
             if k == "heel_strike":
                 out["heel_strike_ns"] = t
-            elif k in ("camera_pose", "imu_pose"):
-                a = np.asarray(vals[k], dtype=np.float64).reshape(-1, 7)
-                T = np.tile(np.eye(4), (len(a), 1, 1))
-                if len(a):
-                    T[:, :3, :3] = Rotation.from_quat(a[:, 3:7]).as_matrix()
-                T[:, :3, 3] = a[:, :3]
+                continue
+            v = vals[k][: count[k]]
+            if k in ("camera_pose", "imu_pose"):
+                T = np.tile(np.eye(4), (len(v), 1, 1))
+                if len(v):
+                    T[:, :3, :3] = Rotation.from_quat(v[:, 3:7]).as_matrix()
+                T[:, :3, 3] = v[:, :3]
                 out[k] = StampedArray(t, T)
-            elif k == "ground_plane":
-                out[k] = StampedArray(t, np.asarray(vals[k], dtype=np.float64).reshape(-1, 4))
             elif k == "ground_visible":
-                out[k] = StampedArray(t, np.asarray(vals[k], dtype=bool))
+                out[k] = StampedArray(t, v.astype(bool))
             else:
-                out[k] = StampedArray(t, np.asarray(vals[k], dtype=np.float64))
+                out[k] = StampedArray(t, v)
         return TruthSeries(**out)
