@@ -109,38 +109,82 @@ def test_bench_times_every_stage_of_a_recording(rec, capsys):
     assert set(res["end_to_end"]) == {"with .rrd", "without .rrd"}
 
 
-def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path):
-    """A real SIGINT in the middle of `vdga process`: interrupted exit, no marker, no partial,
-    no output file (the rerun after an in-process interrupt is in test_process)."""
+def _interrupt(cmd, started, *, group: bool):
+    """Run ``cmd``, send SIGINT once ``started()`` holds (and a little later), return it.
+
+    ``group``: to the whole process group, as a terminal's Ctrl-C does (workers too).
+    """
     import os
     import signal
     import subprocess
-    import sys
     import time
 
-    bag, mount = write_walk(tmp_path / "long.bag", Walk(duration_s=20.0, fps=20.0))
-    out = tmp_path / "out"
-    cmd = [
-        sys.executable,
-        "-m",
-        "vdga",
-        "process",
-        str(bag),
-        "--mount",
-        str(mount),
-        "--out",
-        str(out),
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     deadline = time.monotonic() + 60
-    while not list(out.glob(".partial-*")) and time.monotonic() < deadline and proc.poll() is None:
+    while not started() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
     time.sleep(0.3)  # inside the work (depth pass, gait, figures take seconds)
     assert proc.poll() is None, "finished before it could be interrupted"
-    os.kill(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    # 130, or -SIGINT when the interrupt escapes the CLI's handler (Python then re-raises the
-    # signal on exit); either way the run's own cleanup has happened.
-    assert proc.returncode in (130, -signal.SIGINT), err
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        os.kill(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err
+
+
+def _assert_interrupted(code, err):
+    # One clear line, the shell's exit status for SIGINT, no traceback.
+    assert code == 130, err
+    assert err.strip().splitlines()[-1] == "vdga: interrupted", err
+    assert err.count("vdga: interrupted") == 1 and "Traceback" not in err, err
+
+
+def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path, capsys):
+    """A real SIGINT in the middle of `vdga process`: "vdga: interrupted", exit 130, no
+    marker, no partial, no output file; the rerun processes the recording."""
+    import sys
+
+    bag, mount = write_walk(tmp_path / "long.bag", Walk(duration_s=20.0, fps=20.0))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "vdga", "process", str(bag), "--mount", str(mount),
+           "--out", str(out)]  # fmt: skip
+    code, err = _interrupt(cmd, lambda: any(out.glob(".partial-*")), group=False)
+    _assert_interrupted(code, err)
     assert read_marker(out) is None
     assert list(out.iterdir()) == []  # nothing published, the partial folder removed
+    code, _, _ = _run(capsys, "process", bag, "--mount", mount, "--out", out, "--no-rrd")
+    assert code == 0 and read_marker(out) is not None
+    assert (out / "ground.csv").exists()
+
+
+def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, capsys):
+    """Ctrl-C (SIGINT to the process group) during `vdga process DIR --jobs 2`: one line,
+    exit 130; on rerun every recording is done, and only those whose marker was published
+    count as up to date."""
+    import sys
+
+    study = tmp_path / "study"
+    study.mkdir()
+    for i in range(3):
+        write_walk(study / f"w{i}.bag", Walk(duration_s=12.0, fps=20.0))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "vdga", "process", str(study), "--out", str(out), "--jobs",
+           "2", "--no-rrd"]  # fmt: skip
+    code, err = _interrupt(cmd, lambda: any(out.glob("*/.partial-*")), group=True)
+    _assert_interrupted(code, err)
+    published = {p.name for p in out.iterdir() if read_marker(p) is not None}
+    assert len(published) < 3
+    for p in out.iterdir():
+        if p.name not in published:  # nothing but left-overs the rerun drops
+            assert not [f for f in p.iterdir() if not f.name.startswith(".")], p
+    code, _, _ = _run(capsys, "process", study, "--out", out, "--jobs", "1", "--no-rrd", "--json")
+    assert code == 0
+    with open(out / "study.csv", newline="") as f:
+        rows = {r["recording"].rsplit("/", 1)[-1]: r["status"] for r in csv.DictReader(f)}
+    for name in ("w0", "w1", "w2"):
+        want = "up_to_date" if name in published else "done"
+        assert rows[f"{name}.bag"] == want, rows
+        assert read_marker(out / name) is not None

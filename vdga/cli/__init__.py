@@ -60,13 +60,49 @@ def _register() -> None:
 _register()
 
 
+def _interrupted() -> None:
+    if sys.stderr.isatty():
+        sys.stderr.write("\r\033[K")  # clear a progress bar's line: the message stands alone
+    typer.echo("vdga: interrupted", err=True)
+    sys.exit(130)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script; maps known errors to one line and exit 1."""
+    """Entry point of the console script; maps known errors to one line and exit 1.
+
+    Ctrl-C (SIGINT) prints ``vdga: interrupted`` and exits 130. Typer turns a
+    KeyboardInterrupt into a silent ``Exit(130)`` before it reaches this function, so the
+    SIGINT handler records that the interrupt happened (and then raises KeyboardInterrupt as
+    Python's own handler does: every ``except KeyboardInterrupt`` cleanup still runs).
+    """
+    import signal
+    import threading
+
+    seen: list[int] = []
+
+    def on_sigint(signum, frame):
+        seen.append(signum)
+        signal.default_int_handler(signum, frame)
+
+    # Only over Python's own handler (a shell may start us with SIGINT ignored, `cmd &`), and
+    # only from the main thread (signal handlers can be set nowhere else).
+    own = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    )
+    if own:
+        signal.signal(signal.SIGINT, on_sigint)
     try:
         app(args=argv, prog_name="vdga")
     except VdgaError as exc:
         typer.echo(f"vdga: error: {exc}", err=True)
         sys.exit(1)
     except KeyboardInterrupt:
-        typer.echo("vdga: interrupted", err=True)
-        sys.exit(130)
+        _interrupted()
+    except SystemExit as exc:
+        if seen and exc.code == 130:
+            _interrupted()
+        raise
+    finally:
+        if own:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
