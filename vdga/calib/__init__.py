@@ -3,9 +3,12 @@
 Detection and board poses (:func:`detect_checkerboard`, :func:`estimate_board_poses`,
 :func:`calibrate_intrinsics`), a smooth camera trajectory (:class:`CameraTrajectory`), the
 mount solver (:class:`CameraImuCalibrator`: closed-form start + robust joint refinement of
-eqs. 7.3-7.5, uncertainties, identifiability) and the report (:func:`write_report`).
+eqs. 7.3-7.5, uncertainties, identifiability) and the report (:func:`write_report`). The
+accelerometer's bias (and scale) from the unit resting in several orientations:
+:class:`AccelBiasCalibrator` (multi-position sphere fit).
 """
 
+from vdga.calib._accel import AccelBiasCalibrator
 from vdga.calib._calibrator import (
     CalibrationPrediction,
     CameraImuCalibrator,
@@ -30,6 +33,7 @@ from vdga.calib._report import plot_prediction, write_report
 from vdga.calib._trajectory import CameraMotion, CameraTrajectory
 
 __all__ = [
+    "AccelBiasCalibrator",
     "BoardDetections",
     "BoardPoses",
     "CalibrationConfig",
