@@ -1,4 +1,5 @@
-"""`vdga calibrate` command: camera-IMU mount from a checkerboard recording."""
+"""`vdga calibrate` (camera-IMU mount from a checkerboard recording) and `vdga calibrate-accel`
+(accelerometer bias from a static multi-pose recording)."""
 
 from __future__ import annotations
 
@@ -46,6 +47,7 @@ def _print_summary(s: dict, out: Path) -> None:
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the `vdga` app."""
+    _register_accel(app)
 
     @app.command("calibrate")
     def calibrate(
@@ -164,3 +166,96 @@ def register(app: typer.Typer) -> None:
             typer.echo(json.dumps(summary, indent=2))
         else:
             _print_summary(summary, out)
+
+
+def _register_accel(app: typer.Typer) -> None:
+    @app.command("calibrate-accel")
+    def calibrate_accel(
+        rec: Path = typer.Argument(  # noqa: B008
+            ..., help="Recording of the unit resting in several orientations (IMU only)."
+        ),
+        out: Path = typer.Option(  # noqa: B008
+            ..., "-o", "--out", help="Output accelerometer-bias YAML (vdga.io.read_accel_bias)."
+        ),
+        imu_topic: str | None = typer.Option(
+            None, "--imu-topic", help="IMU topic (sensor_msgs/Imu), default /imu."
+        ),
+        estimate_scale: bool = typer.Option(
+            False, "--estimate-scale", help="Also fit a per-axis scale factor (>= 7 poses)."
+        ),
+        min_still: float = typer.Option(1.0, "--min-still", help="Shortest rest used, seconds."),
+        still_gyro: float = typer.Option(
+            0.05, "--still-gyro", help="Stillness threshold of the mean gyro norm, rad/s."
+        ),
+        json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    ) -> None:
+        """Accelerometer bias from a recording of the unit resting in several orientations.
+
+        Finds the rests (gyro and accelerometer quiet for at least --min-still s), averages
+        each, and fits |s * (f - b)| = g (multi-position sphere fit; s = 1 unless
+        --estimate-scale). Needs at least 4 distinct poses (7 with scale) that point every
+        axis up and down: 6 axis-up + 6 diagonal poses of ~3 s each is plenty. The file it
+        writes is what the world-frame ground plane takes to remove the floor tilt the bias
+        would otherwise leave on straight walks.
+
+        Example: vdga simulate static static.bag && vdga calibrate-accel static.bag -o accel_bias.yaml
+        """
+        from vdga._errors import RecordingError
+        from vdga.calib import AccelBiasCalibrator
+        from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
+        from vdga.io._topics import MSGTYPES
+        from vdga.records import StreamKind
+
+        tm = parse_topic_overrides([f"imu={imu_topic}"] if imu_topic else [])
+        with open_recording(rec, tm) as r:
+            topic = r.topic_map.imu
+            if r.topics.get(topic, ("",))[0] != MSGTYPES[StreamKind.IMU]:
+                imus = [t for t, (m, _) in r.topics.items() if m == MSGTYPES[StreamKind.IMU]]
+                hint = f"; IMU topics present: {', '.join(sorted(imus))}" if imus else ""
+                raise RecordingError(
+                    rec, f"no IMU topic {topic} (sensor_msgs/Imu){hint}; choose with --imu-topic",
+                    topic=topic,
+                )  # fmt: skip
+            imu = r.read_imu()
+        cal = AccelBiasCalibrator(
+            still_gyro_rad_s=still_gyro, min_still_s=min_still, estimate_scale=estimate_scale
+        ).fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
+        source = f"vdga calibrate-accel: {cal.n_poses_} static poses of {rec.name}"
+        if cal.scale_ is not None:
+            source += f" (scale also fitted: {', '.join(f'{v:.5f}' for v in cal.scale_)})"
+        write_accel_bias(
+            out, cal.accel_bias_m_s2_, sigma_m_s2=cal.accel_bias_sigma_m_s2_, source=source
+        )
+        summary = {
+            "accel_bias_m_s2": cal.accel_bias_m_s2_.tolist(),
+            "accel_bias_sigma_m_s2": cal.accel_bias_sigma_m_s2_.tolist(),
+            "scale": None if cal.scale_ is None else cal.scale_.tolist(),
+            "scale_sigma": None if cal.scale_sigma_ is None else cal.scale_sigma_.tolist(),
+            "poses": cal.n_poses_,
+            "still_segments": len(cal.still_segments_ns_),
+            "imu_samples": len(imu),
+            "residual_rms_m_s2": cal.residual_rms_m_s2_,
+            "noise_rms_m_s2": cal.noise_rms_m_s2_,
+            "condition": cal.condition_,
+            "warnings": list(cal.warnings_),
+            "path": str(out),
+        }
+        if json_out:
+            typer.echo(json.dumps(summary, indent=2))
+            return
+        echo = typer.echo
+        b = ", ".join(f"{v:+.4f}" for v in cal.accel_bias_m_s2_)
+        sd = ", ".join(f"{v:.4f}" for v in cal.accel_bias_sigma_m_s2_)
+        echo(f"accelerometer bias (m/s^2, S)  [{b}]   1-sigma [{sd}]")
+        if cal.scale_ is not None:
+            sc = ", ".join(f"{v:.5f}" for v in cal.scale_)
+            ss = ", ".join(f"{v:.5f}" for v in cal.scale_sigma_)
+            echo(f"scale                          [{sc}]   1-sigma [{ss}]")
+        echo(
+            f"{cal.n_poses_} poses ({len(cal.still_segments_ns_)} rests) in {len(imu)} IMU "
+            f"samples; residual RMS {cal.residual_rms_m_s2_:.4f} m/s^2 (noise alone "
+            f"{cal.noise_rms_m_s2_:.4f}); pose spread {cal.condition_:.2f} (1 = ideal)"
+        )
+        for w in cal.warnings_:
+            echo(f"warning: {w}")
+        echo(f"wrote {out}")
