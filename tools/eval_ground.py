@@ -13,6 +13,13 @@
    - with ``--tilt-correction`` (default; ``--no-tilt-correction`` to skip): the world-frame
      errors again through the IMU orientation after ``vdga.geometry.TiltBiasCorrector``
      (centred and causal variants; keys ``*_tilt`` and ``*_tilt_causal`` in results.json).
+   - with ``--accel-calibration`` (default): through the orientation tilt-corrected with the
+     accelerometer bias that ``vdga calibrate-accel`` finds on a simulated static multi-pose
+     recording of the same device (same bias, its own noise), then smoothed: key ``*_calib``,
+     what ``vdga process --accel-bias`` does. On a straight walk the bias cannot be told
+     from a tilt of the floor; this is the remedy.
+   - with ``--seeds N``: the accuracy walks for seeds 1..N (pooled statistics per terrain and
+     over all straight walks, ``pooled`` in results.json).
    - with ``--smooth`` (default; ``--no-smooth`` to skip) as well: through the orientation
      tilt-corrected and smoothed by ``vdga.geometry.GyroOrientationSmoother`` (keys
      ``*_tilt_smooth``: tilt correction first; ``*_smooth_tilt``: smoothing first;
@@ -52,7 +59,8 @@ SUBJECTS = ("I", "II", "III")
 # IMU orientation variants: tilt-corrected (centred, causal), then gyro-smoothed after the
 # tilt correction ("tilt_smooth") or before it ("smooth_tilt").
 # "tilt_gyro20": tilt-corrected, then a 20 s window with a fitted gyro bias.
-VARIANTS = ("tilt", "tilt_causal", "tilt_smooth", "smooth_tilt", "tilt_gyro20")
+# "calib": as tilt_gyro20, with the accelerometer bias from a static calibration held fixed.
+VARIANTS = ("tilt", "tilt_causal", "tilt_smooth", "smooth_tilt", "tilt_gyro20", "calib")
 
 
 def simulate(work: Path, terrain: str, duration_s, seed: int) -> Path:
@@ -68,13 +76,45 @@ def simulate(work: Path, terrain: str, duration_s, seed: int) -> Path:
     return path
 
 
+def calibrated_bias(
+    work: Path, terrain: str, duration_s, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The walk's device bias (truth) and what ``vdga calibrate-accel`` finds for it on a
+    simulated 12-pose static recording of the same device (same bias, other noise)."""
+    from vdga.calib import AccelBiasCalibrator
+    from vdga.io import open_recording
+    from vdga.sim import (
+        ImuSimConfig,
+        StaticPosesConfig,
+        WalkConfig,
+        WalkSimulator,
+        simulate_static_poses,
+    )
+
+    true_b = WalkSimulator(
+        WalkConfig(terrain=terrain, duration_s=duration_s, seed=seed)
+    ).imu_model.accel_bias
+    path = work / f"static_{terrain.replace(':', '')}_s{seed}.bag"
+    if not path.exists():
+        cfg = StaticPosesConfig(
+            seed=1000 + seed, imu=ImuSimConfig(accel_bias_m_s2=tuple(float(v) for v in true_b))
+        )
+        simulate_static_poses(path, cfg)
+    with open_recording(path) as rec:
+        imu = rec.read_imu()
+    est = AccelBiasCalibrator().fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
+    return np.asarray(true_b), np.asarray(est.accel_bias_m_s2_)
+
+
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise angle between unit vectors (N, 3), degrees (NaN rows stay NaN)."""
     c = np.einsum("ij,ij->i", a, b)
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = True) -> dict:
+def run(
+    path: Path, config=None, tilt_correction: bool = True, smooth: bool = True, accel_bias=None
+) -> dict:
     """ground_table of a recording plus the truth at each depth frame (and, with
     ``tilt_correction``, the world normals through the tilt-corrected IMU orientation; with
     ``smooth`` also through the tilt-corrected and gyro-smoothed one, in both orders)."""
@@ -113,8 +153,10 @@ def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = Tr
         # then the same R_WC = R_WS(t + timeshift) R_SC with the corrected orientation.
         from vdga.geometry import GyroOrientationSmoother, TiltBiasCorrector, camera_orientation
 
-        def tilt(q, causal=False):
-            corr = TiltBiasCorrector(causal=causal).fit(imu.stamp_ns, q, imu.accel_m_s2)
+        def tilt(q, causal=False, bias=None):
+            corr = TiltBiasCorrector(causal=causal, accel_bias_m_s2=bias).fit(
+                imu.stamp_ns, q, imu.accel_m_s2
+            )
             return corr.correct(imu.stamp_ns, q)
 
         def smoothed(q, **kw):
@@ -133,6 +175,10 @@ def run(path: Path, config=None, tilt_correction: bool = True, smooth: bool = Tr
             variants["tilt_gyro20"] = lambda: smoothed(
                 tilt(imu.quat_xyzw), window_s=20.0, gyro_bias="fit"
             )
+            if accel_bias is not None:
+                variants["calib"] = lambda: smoothed(
+                    tilt(imu.quat_xyzw, bias=accel_bias), window_s=20.0, gyro_bias="fit"
+                )
         for name, make in variants.items():
             q_corr = make()
             R_wc_c, _ = camera_orientation(imu.stamp_ns, q_corr, st, mount)
@@ -372,6 +418,17 @@ def print_tilt(terrain: str, cname: str, m: dict) -> None:
     print(" | ".join(parts), flush=True)
 
 
+def _pool(es: list) -> dict:
+    e = np.concatenate(es)
+    return {
+        "median": float(np.median(e)),
+        "p95": float(np.percentile(e, 95)),
+        "recordings": len(es),
+        "worst_median": float(max(np.median(x) for x in es)),
+        "worst_p95": float(max(np.percentile(x, 95) for x in es)),
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
@@ -411,6 +468,16 @@ def main(argv=None) -> int:
         "gyro-smoothed orientation (vdga.geometry.GyroOrientationSmoother, after and before "
         "the tilt correction)",
     )
+    ap.add_argument(
+        "--seeds", type=int, default=1, help="accuracy walks per terrain (seeds 1..N), pooled"
+    )
+    ap.add_argument(
+        "--accel-calibration",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also report the world frame with the accelerometer bias from a simulated "
+        "static calibration of the same device (vdga calibrate-accel)",
+    )
     a = ap.parse_args(argv)
     a.work.mkdir(parents=True, exist_ok=True)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -419,23 +486,59 @@ def main(argv=None) -> int:
     configs = {"default": GroundConfig()}
     if a.dissertation:
         configs["dissertation"] = GroundConfig.dissertation()
-    results: dict = {"accuracy": {}}
+    results: dict = {"accuracy": {}, "accel_calibration": {}, "pooled": {}}
+    pooled: dict = {}
     for terrain in ("level", "ramp:6", "clutter", "stairs"):
-        path = simulate(a.work, terrain, a.duration, 1)
-        for cname, cfg in configs.items():
-            m = metrics(run(path, cfg, a.tilt_correction, a.smooth))
-            results["accuracy"][f"{terrain}/{cname}"] = m
-            c, w, h = m["camera_normal_err_deg"], m["world_normal_err_deg"], m["height_err_mm"]
-            print(
-                f"{terrain:8s} {cname:12s} frames {m['frames']:5d} visible {m['visible']:5d} "
-                f"ok|vis {m['ok_on_visible']:.3f} no_plane|not-vis {m['no_plane_on_not_visible'] if m['no_plane_on_not_visible'] is not None else float('nan'):.3f} "
-                f"cam err med {c['median']:.3f} p95 {c['p95']:.3f} | world err med {w['median']:.3f} "
-                f"p95 {w['p95']:.3f} (IMU alone med {m['imu_orientation_err_deg']['median']:.3f}) | "
-                f"h err med {h['median']:.2f} mm | {m['ms']['median']:.2f} ms | ok-not-vis real surface "
-                f"{m['ok_on_not_visible_real_surface']}",
-                flush=True,
-            )
-            print_tilt(terrain, cname, m)
+        for seed in range(1, a.seeds + 1):
+            path = simulate(a.work, terrain, a.duration, seed)
+            bias = None
+            if a.tilt_correction and a.accel_calibration:
+                true_b, bias = calibrated_bias(a.work, terrain, a.duration, seed)
+                results["accel_calibration"][f"{terrain}/s{seed}"] = {
+                "true_m_s2": true_b.tolist(), "calibrated_m_s2": bias.tolist(),
+                "error_m_s2": float(np.linalg.norm(bias - true_b)),
+            }  # fmt: skip
+                print(
+                    f"  accel bias {terrain} s{seed}: true {np.round(true_b, 4)} calibrated "
+                    f"{np.round(bias, 4)} (|error| {np.linalg.norm(bias - true_b):.4f} m/s^2)",
+                    flush=True,
+                )
+            for cname, cfg in configs.items():
+                r = run(path, cfg, a.tilt_correction, a.smooth, accel_bias=bias)
+                m = metrics(r)
+                key = f"{terrain}/{cname}" if a.seeds == 1 else f"{terrain}/s{seed}/{cname}"
+                results["accuracy"][key] = m
+                sel = (r["status"] == FrameStatus.OK) & r["visible"]
+                for vname in ("default", "tilt_gyro20", "calib"):
+                    nw = r["normal_w"] if vname == "default" else r.get(f"normal_w_{vname}")
+                    if nw is None:
+                        continue
+                    e = angle_deg(nw, r["n_w_true"])[sel]
+                    pooled.setdefault((terrain, cname, vname), []).append(e[np.isfinite(e)])
+                c, w, h = m["camera_normal_err_deg"], m["world_normal_err_deg"], m["height_err_mm"]
+                print(
+                    f"{terrain:8s} {cname:12s} frames {m['frames']:5d} visible {m['visible']:5d} "
+                    f"ok|vis {m['ok_on_visible']:.3f} no_plane|not-vis {m['no_plane_on_not_visible'] if m['no_plane_on_not_visible'] is not None else float('nan'):.3f} "
+                    f"cam err med {c['median']:.3f} p95 {c['p95']:.3f} | world err med {w['median']:.3f} "
+                    f"p95 {w['p95']:.3f} (IMU alone med {m['imu_orientation_err_deg']['median']:.3f}) | "
+                    f"h err med {h['median']:.2f} mm | {m['ms']['median']:.2f} ms | ok-not-vis real surface "
+                    f"{m['ok_on_not_visible_real_surface']}",
+                    flush=True,
+                )
+                print_tilt(terrain, cname, m)
+    for (terrain, cname, vname), es in pooled.items():
+        results["pooled"][f"{terrain}/{cname}/{vname}"] = _pool(es)
+    for cname in configs:
+        for vname in ("default", "tilt_gyro20", "calib"):
+            es = [e for (t, c, v), lst in pooled.items() if c == cname and v == vname
+                  and t != "stairs" for e in lst]  # fmt: skip
+            if es:
+                results["pooled"][f"straight/{cname}/{vname}"] = _pool(es)
+    if pooled:
+        print(f"\nworld-normal error pooled over seeds 1..{a.seeds}, median/p95 [deg]:")
+        for k, v in results["pooled"].items():
+            print(f"  {k:40s} {v['median']:.3f}/{v['p95']:.3f}  ({v['recordings']} recordings, "
+                  f"worst recording median {v['worst_median']:.3f})")  # fmt: skip
     nf = no_floor_frames()
     results["no_floor_in_range"] = nf
     print(f"no floor within the crop (analytic, gravity prior): {nf}", flush=True)
