@@ -162,3 +162,21 @@ def test_bad_input():
         AccelBiasCalibrator().fit(seq.stamp_ns, seq.accel_m_s2 / GRAVITY_M_S2, seq.gyro_rad_s)
     with pytest.raises(InputError, match="positive"):
         AccelBiasCalibrator(min_still_s=0).fit(seq.stamp_ns, seq.accel_m_s2, seq.gyro_rad_s)
+
+
+def test_eval_tool_runs_on_a_few_seeds():
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tool = Path(__file__).resolve().parents[2] / "tools" / "eval_accel_bias.py"
+    r = subprocess.run(
+        [sys.executable, str(tool), "--seeds", "3", "--poses", "8", "--json"],
+        capture_output=True, text=True, check=True, timeout=300,
+    )  # fmt: skip
+    res = json.loads(r.stdout)
+    ideal, gain_off, gain_on = res["results"]
+    assert ideal["runs"] == 3 and ideal["error_norm_max_m_s2"] < 0.02
+    assert gain_off["runs_with_warnings"] == 3  # the gain error shows in the residuals
+    assert max(gain_on["scale_error_rms"]) < 2e-3
