@@ -83,3 +83,9 @@ def test_walking_recording_has_no_poses(tmp_path, capsys):
     code, _, err = _run(["calibrate-accel", bag, "-o", tmp_path / "b.yaml"], capsys)
     assert code == 1 and err.count("\n") == 1
     assert "found 0 still pose" in err and "rest the unit in several orientations" in err
+
+
+def test_help_has_examples(capsys):
+    for cmd in (["calibrate-accel", "--help"], ["simulate", "static", "--help"]):
+        code, stdout, _ = _run(cmd, capsys)
+        assert code == 0 and "Example: vdga" in stdout
