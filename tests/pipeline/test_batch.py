@@ -165,3 +165,67 @@ def test_every_recording_format_in_a_study(tmp_path):
     ]
     strip = [[row.rsplit(",", 1)[0] for row in c] for c in csvs]  # all but the ms column
     assert strip[0] == strip[1] == strip[2]
+
+
+_CRASH_HOOK = """
+import os
+import signal
+
+_how = os.environ.get("VDGA_TEST_WORKER_DEATH")
+if _how:
+    # Test hook (tests/pipeline/test_batch.py): the worker processing "crash.bag" dies
+    # outright in the middle of its task, after the depth pass wrote its partial outputs.
+    import vdga.pipeline._process as _p
+
+    _gait = _p._Run._gait
+
+    def _die(self):
+        if self.recording.name == "crash.bag":
+            if _how == "exit":
+                os._exit(3)
+            os.kill(os.getpid(), signal.SIGKILL)
+        return _gait(self)
+
+    _p._Run._gait = _die
+"""
+
+
+@pytest.mark.parametrize("how", ["exit", "sigkill"])
+def test_a_worker_dying_outright_does_not_stop_the_others(tmp_path, monkeypatch, how):
+    """os._exit / SIGKILL inside one recording's task (--jobs 2): the others are processed,
+    study.csv says which one failed and why, and the rerun processes it."""
+    import os
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for name in ("a", "b", "crash", "c"):
+        write_walk(d / f"{name}.bag", SHORT)
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_CRASH_HOOK)
+    # Spawned workers start a fresh interpreter: the hook reaches them through PYTHONPATH.
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv("VDGA_TEST_WORKER_DEATH", how)
+    out = tmp_path / "out"
+    res = process_study(d, out, config=CFG, jobs=2)
+    rows = _study(out / "study.csv")
+    assert {k: r["status"] for k, r in rows.items()} == {
+        "a.bag": "done", "b.bag": "done", "crash.bag": "failed", "c.bag": "done",
+    }  # fmt: skip
+    want = "exit code 3" if how == "exit" else "killed by SIGKILL"
+    assert rows["crash.bag"]["reason"] == f"worker process died ({want}) while processing it"
+    assert [r["recording"].rsplit("/", 1)[-1] for r in res.failed] == ["crash.bag"]
+    for name in ("a", "b", "c"):
+        assert read_marker(out / name) is not None
+        assert int(rows[f"{name}.bag"]["depth_frames"]) == 45
+    # The dead worker published nothing (at most a partial folder, never a marker).
+    assert read_marker(out / "crash") is None
+    if (out / "crash").exists():
+        assert not [f for f in (out / "crash").iterdir() if not f.name.startswith(".")]
+    # Rerun without the fault: only the failed recording is processed.
+    monkeypatch.delenv("VDGA_TEST_WORKER_DEATH")
+    process_study(d, out, config=CFG, jobs=2)
+    rows = _study(out / "study.csv")
+    assert rows["crash.bag"]["status"] == "done" and read_marker(out / "crash") is not None
+    assert {rows[f"{n}.bag"]["status"] for n in ("a", "b", "c")} == {"up_to_date"}
+    assert not [p.name for p in (out / "crash").iterdir() if p.name.startswith(".partial-")]

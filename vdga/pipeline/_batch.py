@@ -265,38 +265,117 @@ def make_tasks(
     ]
 
 
+#: Worker side of :func:`_run_pool`: where a worker says which task it starts.
+_STARTED = None
+
+
+def _pool_init(started) -> None:
+    global _STARTED
+    _STARTED = started
+
+
+def _pool_task(i: int, task: RecordingTask) -> dict:
+    # SimpleQueue.put writes to the pipe at once (no feeder thread): the note survives a
+    # worker that dies right after it.
+    _STARTED.put(i)
+    return run_task(task)
+
+
+def _died_row(task: RecordingTask, exitcode: int | None, seconds: float) -> dict:
+    import signal
+
+    if exitcode is not None and exitcode < 0:
+        try:
+            how = f"killed by {signal.Signals(-exitcode).name}"
+        except ValueError:
+            how = f"killed by signal {-exitcode}"
+    else:
+        how = f"exit code {exitcode}"
+    row = {c: "" for c in STUDY_COLUMNS}
+    row.update(
+        recording=str(task.recording), status="failed",
+        reason=f"worker process died ({how}) while processing it", out_dir=str(task.out_dir),
+        seconds=round(seconds, 3),
+    )  # fmt: skip
+    return row
+
+
+def _solo_main(task: RecordingTask, conn) -> None:
+    try:
+        conn.send(run_task(task))
+    except KeyboardInterrupt:
+        pass  # Ctrl-C reached the whole process group: the parent reports it
+    finally:
+        conn.close()
+
+
+def _run_alone(task: RecordingTask, ctx) -> dict:
+    """One task in a process of its own: its row, or a failed row if the process died."""
+    t0 = time.perf_counter()
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_solo_main, args=(task, send), name="vdga-solo")
+    proc.start()
+    send.close()
+    try:
+        try:
+            row = recv.recv()
+        except EOFError:  # died before sending its row
+            row = None
+        proc.join()
+    except KeyboardInterrupt:
+        proc.terminate()
+        proc.join()
+        raise
+    finally:
+        recv.close()
+    return row if row is not None else _died_row(task, proc.exitcode, time.perf_counter() - t0)
+
+
 def _run_pool(tasks: list[RecordingTask], jobs: int, on_row: Callable[[int, dict], None]) -> None:
+    """Tasks in ``jobs`` worker processes; a worker dying outright fails only its own task.
+
+    A worker that dies (segfault, OOM kill, ``os._exit``) breaks the whole pool: every task
+    not finished then gets ``BrokenProcessPool``. The tasks that had started (each worker
+    notes its task's index before running it) are each rerun alone in a fresh process, which
+    identifies the culprit (reported failed with its exit code or signal); those that had
+    not started go on in a new pool of ``jobs`` workers.
+    """
     import multiprocessing
 
     # spawn: workers start clean (no inherited threads of Rerun/Open3D from this process).
     ctx = multiprocessing.get_context("spawn")
-    pending = dict(enumerate(tasks))
-    broken: list[int] = []
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        futures = {pool.submit(run_task, t): i for i, t in pending.items()}
-        try:
-            for fut in as_completed(futures):
-                i = futures[fut]
-                try:
-                    on_row(i, fut.result())
-                except BrokenProcessPool:
-                    broken.append(i)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-    # A worker that died (segfault, OOM kill) breaks the whole pool: rerun each affected
-    # task alone in a fresh one-worker pool, so only the culprit is reported failed.
-    for i in sorted(broken):
-        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
+    todo = list(range(len(tasks)))
+    while todo:
+        started_q = ctx.SimpleQueue()
+        broken: list[int] = []
+        with ProcessPoolExecutor(
+            max_workers=min(jobs, len(todo)), mp_context=ctx,
+            initializer=_pool_init, initargs=(started_q,),
+        ) as pool:  # fmt: skip
+            futures = {pool.submit(_pool_task, i, tasks[i]): i for i in todo}
             try:
-                on_row(i, solo.submit(run_task, tasks[i]).result())
-            except BrokenProcessPool as exc:
-                row = {c: "" for c in STUDY_COLUMNS}
-                row.update(
-                    recording=str(tasks[i].recording), status="failed",
-                    reason=f"worker process died ({exc})", out_dir=str(tasks[i].out_dir),
-                )  # fmt: skip
-                on_row(i, row)
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    try:
+                        row = fut.result()
+                    except BrokenProcessPool:
+                        broken.append(i)
+                        continue
+                    on_row(i, row)
+            except KeyboardInterrupt:
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+        if not broken:
+            return
+        started = set()
+        while not started_q.empty():
+            started.add(started_q.get())
+        started_q.close()
+        # A worker that died outside any task leaves no suspect: isolate every broken task.
+        suspects = sorted(i for i in broken if i in started) or sorted(broken)
+        for i in suspects:
+            on_row(i, _run_alone(tasks[i], ctx))
+        todo = sorted(set(broken) - set(suspects))
 
 
 def _run_dask(
