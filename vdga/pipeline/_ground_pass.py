@@ -308,7 +308,9 @@ class GroundPass:
         has_R = R_WC is not None and bool(np.isfinite(R_WC[0, 0]))
         try:
             est.estimate(
-                frame.depth_m, camera or self.camera, gravity_c=-R_WC[2] if has_R else None
+                frame.depth_m,
+                self.camera if camera is None else camera,
+                gravity_c=-R_WC[2] if has_R else None,
             )
             plane = est.plane_
             status = plane.status
