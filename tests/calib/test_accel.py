@@ -73,6 +73,17 @@ def test_fixed_bias_of_the_device_is_recovered():
     assert np.all(np.abs(cal.accel_bias_m_s2_ - seq.accel_bias_m_s2) < 0.006)
 
 
+def test_large_gyro_bias_does_not_hide_the_rests():
+    seq = poses(seed=9, imu=ImuSimConfig(gyro_bias_sd_rad_s=0.06))
+    assert np.linalg.norm(seq.gyro_bias_rad_s) > 0.05  # above the stillness threshold
+    cal = _fit(seq)
+    assert cal.n_poses_ == 12
+    np.testing.assert_allclose(cal.gyro_bias_rad_s_, seq.gyro_bias_rad_s, atol=1e-3)
+    assert np.all(
+        np.abs(cal.accel_bias_m_s2_ - seq.accel_bias_m_s2) < 3 * cal.accel_bias_sigma_m_s2_
+    )
+
+
 def test_scale_error_estimated_and_flagged_without_scale():
     imu = ImuSimConfig(accel_gain=(1.01, 0.995, 1.004), accel_bias_m_s2=(0.04, -0.03, 0.02))
     seq = poses(seed=3, imu=imu)

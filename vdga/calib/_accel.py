@@ -34,9 +34,9 @@ _WARN_CONDITION = 0.1
 class AccelBiasCalibrator(Estimator):
     """Accelerometer bias (and optionally scale) from the unit resting in several orientations.
 
-    ``fit`` finds the still segments (moving-window mean gyro norm below
-    ``still_gyro_rad_s`` and accelerometer standard deviation below ``still_accel_sd_m_s2``
-    for at least ``min_still_s``), averages the specific force of each, and fits
+    ``fit`` finds the still segments (moving-window mean gyro within ``still_gyro_rad_s`` of
+    its rate at rest and accelerometer standard deviation below ``still_accel_sd_m_s2`` for at
+    least ``min_still_s``), averages the specific force of each, and fits
     ``|s * (f_k - b)| = g`` over the segments with ``scipy.optimize.least_squares`` (``s`` = 1
     unless ``estimate_scale``), each residual weighted by the white-noise standard deviation
     of its segment's mean. The 1-sigma comes from the Jacobian at the solution, scaled by the
@@ -48,8 +48,9 @@ class AccelBiasCalibrator(Estimator):
     Parameters
     ----------
     still_gyro_rad_s : float
-        A moving window (0.5 s) is still when the norm of its mean angular velocity is below
-        this, rad/s (above the gyro's bias; ~3 deg/s).
+        A moving window (0.5 s) is still when its mean angular velocity differs by less than
+        this from the gyro's rate at rest (the median over the windows whose specific force
+        is calm: the gyro bias), rad/s (~3 deg/s).
     still_accel_sd_m_s2 : float
         ... and the norm of the per-axis standard deviations of its specific force is below
         this, m/s^2 (above the accelerometer's white noise).
@@ -71,6 +72,8 @@ class AccelBiasCalibrator(Estimator):
         ``estimate_scale``); a gain error g_i of the sensor gives ``1 / g_i``.
     scale_sigma_ : ndarray, shape (3,) or None
         Its 1-sigma.
+    gyro_bias_rad_s_ : ndarray, shape (3,)
+        Mean angular velocity over the still segments, frame S, rad/s (the gyro's bias).
     n_poses_ : int
         Distinct resting orientations found.
     still_segments_ns_ : ndarray, shape (K, 2), int64
@@ -157,12 +160,15 @@ class AccelBiasCalibrator(Estimator):
 
         seg = self._still_segments(stamp, accel, gyro)
         means = np.array([accel[a:b].mean(axis=0) for a, b in seg]).reshape(-1, 3)
+        still = np.concatenate([np.arange(a, b) for a, b in seg]) if seg else np.zeros(0, int)
+        gyro_bias = gyro[still].mean(axis=0) if still.size else np.full(3, np.nan)
         pose_of = _cluster_directions(means)
         n_poses = int(pose_of.max()) + 1 if len(pose_of) else 0
         if n_poses < need:
             raise CalibrationError(
                 f"found {n_poses} still pose(s) (orientations held >= {self.min_still_s:g} s "
-                f"with gyro < {self.still_gyro_rad_s:g} rad/s) in {stamp.size} IMU samples; "
+                f"with the gyro within {self.still_gyro_rad_s:g} rad/s of rest) in {stamp.size} IMU "
+                f"samples; "
                 f"need at least {need}{what}: rest the unit in several orientations"
             )
         norms = np.linalg.norm(means, axis=1)
@@ -262,6 +268,7 @@ class AccelBiasCalibrator(Estimator):
         self.accel_bias_sigma_m_s2_ = sd[:3].copy()
         self.scale_ = sol.x[3:].copy() if self.estimate_scale else None
         self.scale_sigma_ = sd[3:].copy() if self.estimate_scale else None
+        self.gyro_bias_rad_s_ = gyro_bias
         self.n_poses_ = n_poses
         self.still_segments_ns_ = np.array(
             [[stamp[a], stamp[b - 1]] for a, b in seg], dtype=np.int64
@@ -297,11 +304,14 @@ class AccelBiasCalibrator(Estimator):
         a0 = accel - accel.mean(axis=0)
         a_mean = uniform_filter1d(a0, w, axis=0, mode="nearest")
         a_var = uniform_filter1d(a0 * a0, w, axis=0, mode="nearest") - a_mean**2
-        quiet = (np.linalg.norm(g_mean, axis=1) < self.still_gyro_rad_s) & (
-            np.sqrt(np.maximum(a_var, 0.0).sum(axis=1)) < self.still_accel_sd_m_s2
-        )
-        quiet[:h] = False
-        quiet[n - h :] = False
+        calm = np.sqrt(np.maximum(a_var, 0.0).sum(axis=1)) < self.still_accel_sd_m_s2
+        calm[:h] = False
+        calm[n - h :] = False
+        # The gyro's own bias (up to ~0.05 rad/s on a BNO055) would hide every rest from a
+        # fixed threshold: measure rotation from the median rate of the calm windows, most of
+        # which are rests in a multi-pose recording.
+        gyro_ref = np.median(g_mean[calm], axis=0) if calm.any() else np.zeros(3)
+        quiet = calm & (np.linalg.norm(g_mean - gyro_ref, axis=1) < self.still_gyro_rad_s)
         # No window may span a gap in the data (the unit may have moved meanwhile).
         gap = np.r_[0, np.cumsum(dt > max(5 * dt_med, 0.05))]
         idx = np.arange(n)

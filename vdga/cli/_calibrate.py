@@ -231,6 +231,7 @@ def _register_accel(app: typer.Typer) -> None:
             "accel_bias_sigma_m_s2": cal.accel_bias_sigma_m_s2_.tolist(),
             "scale": None if cal.scale_ is None else cal.scale_.tolist(),
             "scale_sigma": None if cal.scale_sigma_ is None else cal.scale_sigma_.tolist(),
+            "gyro_bias_rad_s": cal.gyro_bias_rad_s_.tolist(),
             "poses": cal.n_poses_,
             "still_segments": len(cal.still_segments_ns_),
             "imu_samples": len(imu),
