@@ -5,9 +5,9 @@ the turn-on bias of a device in a small YAML of its own::
 
     accelerometer_bias_m_s2: [bx, by, bz]          # subtract from the measured specific force
     accelerometer_bias_sigma_m_s2: [sx, sy, sz]    # optional, 1-sigma
-    source: "vdga calibrate accel: 12 static poses" # optional, free text
+    source: "vdga calibrate-accel: 12 static poses" # optional, free text
 
-``vdga calibrate accel`` writes it from a recording of the unit resting in several
+``vdga calibrate-accel`` writes it from a recording of the unit resting in several
 orientations; the world-frame ground plane uses it (see ``vdga.geometry.TiltBiasCorrector``),
 because on a straight walk the accelerometer bias cannot be told from a tilt of the floor.
 Read with ``yaml.safe_load`` only.
