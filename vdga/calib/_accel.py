@@ -167,9 +167,9 @@ class AccelBiasCalibrator(Estimator):
         if n_poses < need:
             raise CalibrationError(
                 f"found {n_poses} still pose(s) (orientations held >= {self.min_still_s:g} s "
-                f"with the gyro within {self.still_gyro_rad_s:g} rad/s of rest) in {stamp.size} IMU "
-                f"samples; "
-                f"need at least {need}{what}: rest the unit in several orientations"
+                f"with the gyro within {self.still_gyro_rad_s:g} rad/s of rest) in "
+                f"{stamp.size} IMU samples; need at least {need}{what}: rest the unit in "
+                "several orientations"
             )
         norms = np.linalg.norm(means, axis=1)
         if not (0.7 * g < np.median(norms) < 1.3 * g):
@@ -187,8 +187,8 @@ class AccelBiasCalibrator(Estimator):
             sigma[k] = np.sqrt(var_r / (b - a))
         sigma = np.maximum(sigma, 1e-6)
 
-        # Identifiability from the geometry alone (bias 0, scale 1): rows [-u, u*u] / sigma
-        # in m/s^2 per unit parameter (scale columns times g).
+        # Identifiability from the geometry alone: the Jacobian at bias 0, scale 1, per
+        # m/s^2 of bias and per g of scale, i.e. rows [-u_k, u_k * u_k].
         A = -u0
         if self.estimate_scale:
             A = np.c_[A, u0 * u0]
@@ -199,7 +199,8 @@ class AccelBiasCalibrator(Estimator):
         j = int(np.argmax(np.abs(weak)))
         axis = _AXES[j % 3]
         param = ("bias", "scale")[j // 3]
-        direction = ", ".join(f"{v:+.2f}" for v in weak)
+        part = weak[3 * (j // 3) : 3 * (j // 3) + 3]  # the weak parameter's own 3 components
+        direction = ", ".join(f"{v:+.2f}" for v in part / np.linalg.norm(part))
         if condition < _MIN_CONDITION:
             raise CalibrationError(
                 f"the {n_poses} poses are too poorly spread to determine the accelerometer "
