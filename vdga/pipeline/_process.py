@@ -41,6 +41,31 @@ _BATCH = 64
 _LOOKAHEAD_NS = 500_000_000
 #: Samples per block when the series go to Rerun.
 _SERIES_BLOCK = 8192
+#: Rows per block when ground.csv is formatted (bounded transient memory).
+_CSV_BLOCK = 8192
+#: The .rrd stream is flushed to its file after this many depth images (2 s of sensor time at
+#: the default 5 Hz): Rerun's writer otherwise falls behind a 15x-real-time pass and its queue
+#: grows with the recording (~55 MB on a 10-minute walk).
+_RRD_FLUSH_EVERY = 10
+#: The truth fields the metrics and the gait stage use (TruthSeries names).
+_TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
+
+
+class _PeriodicFlush:
+    """A visualizer whose Rerun stream is flushed to its sink every ``every`` depth images
+    (bounded queue in the stream's writer); everything else is the wrapped visualizer's."""
+
+    def __init__(self, viz, stream, every: int) -> None:
+        self._viz, self._stream, self._every, self._n = viz, stream, every, 0
+
+    def __getattr__(self, name: str):
+        return getattr(self._viz, name)
+
+    def log_depth(self, *args, **kwargs) -> None:
+        self._viz.log_depth(*args, **kwargs)
+        self._n += 1
+        if self._n % self._every == 0:
+            self._stream.flush()
 
 
 class _Columns(FrameColumns):
@@ -254,7 +279,10 @@ class _Run:
             self.counts = counts
             t0 = time.perf_counter()
             has_truth = any(str(topic).startswith("/truth/") for topic in rec.topics)
-            self.truth = rec.read_truth() if has_truth and cfg.pipeline.truth_metrics else None
+            # Only the truth the metrics use (the IMU's pose alone is ~8 MB per 10 minutes).
+            self.truth = (
+                rec.read_truth(_TRUTH_USED) if has_truth and cfg.pipeline.truth_metrics else None
+            )
             self._tick("read_truth", t0)
             self.camera = rec.camera or (self.mount.camera if self.mount else None)
             self.frames = FrameColumns()
@@ -309,13 +337,15 @@ class _Run:
         if idx.size < 2:
             self.skip("IMU: fewer than 2 usable samples")
             return None
-        return {
+        out = {
             "t": t[idx],
             "quat": q[idx],
             "gyro": g[idx],
             "accel": a[idx],
             "stats": _gaps(t, self.config.pipeline.gap_factor),
         }
+        self._imu_buf = _Columns(self._imu_buf._SPEC, 1)  # the pass's copy is not needed now
+        return out
 
     def _finish_fsr(self) -> dict[str, np.ndarray] | None:
         if self._fsr_buf.n == 0:
@@ -331,6 +361,7 @@ class _Run:
             self.skip("FSR: fewer than 2 usable samples")
             return None
         stats["nonfinite"] = int((~ok).sum())
+        self._fsr_buf = _Columns(self._fsr_buf._SPEC, 1)  # the pass's copy is not needed now
         return {"t": t[keep], "v": v[keep], "stats": stats}
 
     # -- visualisation -------------------------------------------------------------------
@@ -355,7 +386,7 @@ class _Run:
             recording_id=f"{self.recording.stem}-{digest}",
         )
         self._rr_stream = stream
-        return RerunVisualizer(stream)
+        return _PeriodicFlush(RerunVisualizer(stream), stream, _RRD_FLUSH_EVERY)
 
     def _close_viz(self) -> None:
         self.viz.close()
@@ -602,26 +633,29 @@ class _Run:
         self._tick("tilt_correction", t0)
 
     def _write_ground_csv(self) -> None:
-        """ground.csv from the per-frame columns (one buffered write, formatted per column)."""
+        """ground.csv from the per-frame columns (formatted per column, block by block)."""
         t0 = time.perf_counter()
         fr = self.frames.arrays()
-        n = fr["normal_w"]
-        with np.errstate(invalid="ignore"):
-            ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
-            iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
-        names = np.array(FrameStatus.ALL, dtype=object)[fr["status"].astype(int)]
+        status_names = np.array(FrameStatus.ALL, dtype=object)
 
         def col(x: np.ndarray, d: int) -> list[str]:
             return [_fmt(v, d) for v in x.tolist()]
 
-        cols = [
-            col((fr["stamp_ns"] - self.t0_ns) / NS_PER_S, 6), fr["stamp_ns"].tolist(), names.tolist(),
-            col(n[:, 0], 6), col(n[:, 1], 6), col(n[:, 2], 6), col(fr["height_m"], 5),
-            col(ix, 4), col(iy, 4), fr["inliers"].tolist(), col(fr["inlier_ratio"], 4),
-            col(fr["ms"], 3),
-        ]  # fmt: skip
         with CsvTable(self.work / "ground.csv", GROUND_COLUMNS) as table:
-            table.add_many(list(zip(*cols, strict=True)))
+            for i in range(0, fr["stamp_ns"].size, _CSV_BLOCK):
+                b = {k: v[i : i + _CSV_BLOCK] for k, v in fr.items()}
+                n = b["normal_w"]
+                with np.errstate(invalid="ignore"):
+                    ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
+                    iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
+                names = status_names[b["status"].astype(int)]
+                cols = [
+                    col((b["stamp_ns"] - self.t0_ns) / NS_PER_S, 6), b["stamp_ns"].tolist(),
+                    names.tolist(), col(n[:, 0], 6), col(n[:, 1], 6), col(n[:, 2], 6),
+                    col(b["height_m"], 5), col(ix, 4), col(iy, 4), b["inliers"].tolist(),
+                    col(b["inlier_ratio"], 4), col(b["ms"], 3),
+                ]  # fmt: skip
+                table.add_many(list(zip(*cols, strict=True)))
         self._tick("ground_csv", t0)
 
     # -- gait ----------------------------------------------------------------------------
