@@ -106,6 +106,8 @@ def test_scale_error_estimated_and_flagged_without_scale():
         ({"n_poses": 3}, {}, "found 3 still pose.*need at least 4"),
         ({"n_poses": 6}, {"estimate_scale": True}, "need at least 7 with estimate_scale"),
         ({"n_poses": 6, "hold_s": 0.8}, {}, "found 0 still pose"),
+        # Five rests but the same pose twice, twice: three distinct orientations.
+        ({"up_s": ((0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0))}, {}, "found 3 still"),
     ],
 )
 def test_too_few_poses(kw, fit_kw, match):
