@@ -209,9 +209,11 @@ def test_a_worker_dying_outright_does_not_stop_the_others(tmp_path, monkeypatch,
     out = tmp_path / "out"
     res = process_study(d, out, config=CFG, jobs=2)
     rows = _study(out / "study.csv")
-    assert {k: r["status"] for k, r in rows.items()} == {
-        "a.bag": "done", "b.bag": "done", "crash.bag": "failed", "c.bag": "done",
-    }  # fmt: skip
+    assert set(rows) == {"a.bag", "b.bag", "crash.bag", "c.bag"}
+    assert rows["crash.bag"]["status"] == "failed"
+    # A task that finished just as the pool broke is rerun and finds its own marker.
+    for name in ("a", "b", "c"):
+        assert rows[f"{name}.bag"]["status"] in ("done", "up_to_date"), rows
     want = "exit code 3" if how == "exit" else "killed by SIGKILL"
     assert rows["crash.bag"]["reason"] == f"worker process died ({want}) while processing it"
     assert [r["recording"].rsplit("/", 1)[-1] for r in res.failed] == ["crash.bag"]
