@@ -543,7 +543,12 @@ def main(argv=None) -> int:
     results["no_floor_in_range"] = nf
     print(f"no floor within the crop (analytic, gravity prior): {nf}", flush=True)
     hall = [simulate(a.work, "hallway", a.hallway_s or None, s) for s in range(1, a.subjects + 1)]
-    hruns = [run(p, tilt_correction=a.tilt_correction, smooth=a.smooth) for p in hall]
+    hruns = []
+    for i, p in enumerate(hall):
+        bias = None
+        if a.tilt_correction and a.accel_calibration:
+            _, bias = calibrated_bias(a.work, "hallway", a.hallway_s or None, i + 1)
+        hruns.append(run(p, tilt_correction=a.tilt_correction, smooth=a.smooth, accel_bias=bias))
     for i, r in enumerate(hruns):
         m = metrics(r)
         results["accuracy"][f"hallway_s{i + 1}/default"] = m

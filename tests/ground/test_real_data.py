@@ -25,6 +25,9 @@ ROOM = dict(
     gravity_max_tilt_deg=45.0,
     prefer_lowest=True,
     refit_iterations=2,
+    # Kinect at 2-3 m scatters ~1-2 cm: the shank default (8 mm, for a ToF within 1 m)
+    # would cut real floor; the band follows the sensor's noise.
+    refit_distance_threshold_m=0.02,
 )
 UPRIGHT = np.array([0.0, 1.0, 0.0])
 

@@ -64,7 +64,11 @@ class GroundConfig:
     refit_distance_threshold_m : float
         Distance threshold of the inlier selections after each refit, metres (tighter than
         ``distance_threshold_m``, so the refit does not lean toward the feet of risers and
-        boxes that lie within 50 mm of the floor).
+        boxes that lie within 50 mm of the floor). Default 8 mm with 2 refits: at the foot
+        of a ramp both surfaces lie inside the 20 mm band and one refit blends them (2-4 deg
+        off); the tighter second selection falls onto one of them (camera-frame p95 on 60 s
+        ramp:6 walks 1.31-1.48 -> 0.76-0.93 deg; level, clutter, stairs unchanged; +0.05
+        ms/frame). Voxel centroids scatter ~1 mm on a floor, so 8 mm keeps every inlier.
     kink_angle_deg : float
         After the refits the inliers are split across their longest in-plane axis; when the
         two halves' planes differ by more than this (the foot of a ramp, both surfaces inside
@@ -120,8 +124,8 @@ class GroundConfig:
     sample_normal_angle_deg: float = 5.0
     normal_hypotheses: int = 32
     score_subset: int = 256
-    refit_iterations: int = 1
-    refit_distance_threshold_m: float = 0.02
+    refit_iterations: int = 2
+    refit_distance_threshold_m: float = 0.008
     refit_max_curvature: float = 1.0
     kink_angle_deg: float = 2.0
     kink_min_rms_m: float = 0.002
