@@ -72,6 +72,48 @@ def _config(
     return cfg
 
 
+def _demo_accel_calibration(out: Path, bias_path: Path, walk) -> None:
+    """The demo's device calibration: a simulated 12-pose static recording of the walk's IMU
+    (same accelerometer bias, its own noise), through ``vdga calibrate-accel``'s estimator.
+    On a straight walk the bias cannot be told from a tilt of the floor (docs/ground.md)."""
+    import os
+
+    from vdga.calib import AccelBiasCalibrator
+    from vdga.io import open_recording, write_accel_bias
+    from vdga.sim import ImuSimConfig, StaticPosesConfig, WalkSimulator, simulate_static_poses
+
+    static = out / "static_poses.bag"
+    typer.echo(
+        f"demo: simulating the IMU's accelerometer calibration (12 resting poses) -> {static}",
+        err=True,
+    )
+    device_bias = WalkSimulator(walk).imu_model.accel_bias  # "the same device" as the walk
+    tmp = out / ".partial_static_poses.bag"
+    tmp.unlink(missing_ok=True)
+    simulate_static_poses(
+        tmp,
+        StaticPosesConfig(
+            seed=walk.seed + 1000,
+            imu=ImuSimConfig(accel_bias_m_s2=tuple(float(v) for v in device_bias)),
+        ),
+    )
+    os.replace(tmp, static)
+    with open_recording(static) as rec:
+        imu = rec.read_imu()
+    cal = AccelBiasCalibrator().fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
+    write_accel_bias(
+        bias_path,
+        cal.accel_bias_m_s2_,
+        sigma_m_s2=cal.accel_bias_sigma_m_s2_,
+        source=f"vdga demo: {cal.n_poses_} static poses of {static.name}",
+    )
+    typer.echo(
+        f"demo: accelerometer bias {[round(float(v), 4) for v in cal.accel_bias_m_s2_]} m/s^2 -> "
+        f"{bias_path} (= vdga calibrate-accel {static.name} -o {bias_path.name})",
+        err=True,
+    )
+
+
 def _single(
     rec: Path,
     out: Path,
@@ -267,5 +309,10 @@ def register(app: typer.Typer) -> None:
             )
             os.replace(tmp_mount, mount)
             os.replace(tmp, bag)
-        cfg = _config(None, [], None, no_rrd)
+        bias = out / "imu_bias.yaml"
+        if not bias.exists():
+            _demo_accel_calibration(
+                out, bias, WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
+            )
+        cfg = _config(None, [], None, no_rrd, bias)
         _single(bag, out / "results", mount, cfg, None, as_json, force=False)
