@@ -236,3 +236,19 @@ def test_filtered_basis_windowed_equals_whole_series_filter(stride):
     assert sparse.shape == dense.shape
     assert sparse.nnz < 0.5 * dense.size  # banded, not dense
     np.testing.assert_allclose(sparse.toarray(), dense, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kw", [{}, {"stride_average": False}, {"accel_bias_prior": None}])
+def test_fit_by_sample_blocks_equals_one_block(monkeypatch, kw):
+    """The fit's equations formed block by block of samples (each block with the filter's
+    margin) give the tilt and bias of one block over the whole series."""
+    from vdga.geometry import _tilt
+
+    t, q, a, _, _ = synthetic_imu(duration_s=90.0)
+    monkeypatch.setattr(_tilt, "_SAMPLE_BLOCK", 10**9)
+    whole = TiltBiasCorrector(**kw).fit(t, q, a)
+    monkeypatch.setattr(_tilt, "_SAMPLE_BLOCK", 1000)  # 9 blocks, each much smaller than its margin
+    blocks = TiltBiasCorrector(**kw).fit(t, q, a)
+    assert np.degrees(np.abs(whole.tilt_rad_).max()) > 0.5  # a real tilt was fitted
+    np.testing.assert_allclose(blocks.tilt_rad_, whole.tilt_rad_, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(blocks.accel_bias_m_s2_, whole.accel_bias_m_s2_, atol=1e-10)

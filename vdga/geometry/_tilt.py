@@ -37,6 +37,7 @@ from vdga.conventions import GRAVITY_M_S2, NS_PER_S
 __all__ = ["TiltBiasCorrector"]
 
 _KNOT_BLOCK = 8  # knots per block when filtering the basis (bounded memory)
+_SAMPLE_BLOCK = 8192  # samples per block of the fit's equations (bounded memory)
 
 
 def _gaussian_kernel(sigma_samples: float, truncate: float = 4.0) -> np.ndarray:
@@ -135,6 +136,60 @@ def _piecewise_linear(t_s: np.ndarray, knots_s: np.ndarray, theta: np.ndarray) -
     return np.column_stack([np.interp(t_s, knots_s, theta[:, k]) for k in range(theta.shape[1])])
 
 
+class _WindowedLowpass:
+    """The fit's low-pass ``L`` (stride mean, then Gaussian) of a series, evaluated on windows.
+
+    ``L(x)[w0:w1]`` is computed from ``x[w0:w1]`` alone: rows farther than :attr:`margin`
+    samples from the window's ends (or at the series' own ends) get the whole-series values
+    (the same cumulative-sum formula and end normalisation; rounding aside), so a caller
+    working block by block with that margin needs memory independent of the series' length.
+    Indices that fall outside the window clip to its ends, which is exact for a series that
+    is zero outside the window (a knot's hat).
+    """
+
+    def __init__(self, n: int, half: np.ndarray | None, sigma: float, step: int = 1) -> None:
+        self.n, self.sigma = n, sigma
+        self.kernel = _gaussian_kernel(sigma)
+        radius = (self.kernel.size - 1) // 2
+        self.fft = self.kernel.size >= 64 and n >= self.kernel.size  # as _lowpass
+        ones = np.ones(n)
+        self.norm = (
+            oaconvolve(ones, self.kernel, mode="same")
+            if self.fft
+            else gaussian_filter1d(ones, sigma, mode="constant")
+        )
+        self.margin = radius + 3 + step + (int(np.ceil(np.max(half))) if half is not None else 0)
+        self.half = half
+
+    def __call__(self, x: np.ndarray, w0: int, w1: int, stride: bool = True) -> np.ndarray:
+        """``L(x_series)[w0:w1]`` from ``x = x_series[w0:w1]`` (rows along axis 0);
+        ``stride=False`` applies the Gaussian only."""
+        col = (-1,) + (1,) * (x.ndim - 1)
+        if stride and self.half is not None:
+            # _stride_mean on the window (cumulative sums of the window only).
+            m = w1 - w0
+            C = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(x, axis=0)], axis=0)
+
+            def at(j, f):
+                f = f.reshape(col)
+                return C[np.clip(j - w0, 0, m)] * (1 - f) + C[np.clip(j + 1 - w0, 0, m)] * f
+
+            # The window's bounds as in _stride_mean (series indices, clipped to the series).
+            n = self.n
+            idx = np.arange(w0, w1, dtype=float) + 0.5
+            lo = np.clip(idx - self.half[w0:w1], 0.0, n)
+            hi = np.clip(idx + self.half[w0:w1], 0.0, n)
+            j_lo = np.clip(np.floor(lo).astype(int), 0, n - 1)
+            j_hi = np.clip(np.floor(hi).astype(int), 0, n - 1)
+            width = np.maximum(hi - lo, 1e-9).reshape(col)
+            x = (at(j_hi, hi - j_hi) - at(j_lo, lo - j_lo)) / width
+        if self.kernel.size >= 64 and x.shape[0] >= self.kernel.size:
+            y = oaconvolve(x, self.kernel.reshape(col), mode="same", axes=0)
+        else:
+            y = gaussian_filter1d(x, self.sigma, axis=0, mode="constant")
+        return y / self.norm[w0:w1].reshape(col)
+
+
 def _filtered_hat_basis(
     t_s: np.ndarray, knots_s: np.ndarray, half: np.ndarray | None, sigma: float, step: int
 ):
@@ -151,46 +206,16 @@ def _filtered_hat_basis(
     from scipy import sparse
 
     n, nk = t_s.size, knots_s.size
-    w = _gaussian_kernel(sigma)
-    radius = (w.size - 1) // 2
-    # The low-pass's normalisation at the series' ends (same branch as _lowpass).
-    if w.size >= 64 and n >= w.size:
-        norm = oaconvolve(np.ones(n), w, mode="same")
-    else:
-        norm = gaussian_filter1d(np.ones(n), sigma, mode="constant")
-    margin = radius + 2 + step + (int(np.ceil(np.max(half))) if half is not None else 0)
-    if half is not None:
-        idx = np.arange(n, dtype=float) + 0.5
-        lo = np.clip(idx - half, 0.0, n)
-        hi = np.clip(idx + half, 0.0, n)
-        j_lo = np.clip(np.floor(lo).astype(int), 0, n - 1)
-        j_hi = np.clip(np.floor(hi).astype(int), 0, n - 1)
-        f_lo, f_hi = (lo - j_lo)[:, None], (hi - j_hi)[:, None]
-        width = np.maximum(hi - lo, 1e-9)[:, None]
+    L = _WindowedLowpass(n, half, sigma, step)
     rows, cols, vals = [], [], []
     for c0 in range(0, nk, _KNOT_BLOCK):
         c1 = min(nk, c0 + _KNOT_BLOCK)
         # Samples where the block's hats are nonzero, widened by the filter's reach.
         i0 = int(np.searchsorted(t_s, knots_s[max(c0 - 1, 0)], side="left"))
         i1 = int(np.searchsorted(t_s, knots_s[min(c1, nk - 1)], side="right"))
-        w0, w1 = max(i0 - margin, 0), min(i1 + margin, n)
+        w0, w1 = max(i0 - L.margin, 0), min(i1 + L.margin, n)
         w0 = -(-w0 // step) * step  # first decimated row at or after w0
-        x = _hat_basis(t_s[w0:w1], knots_s, slice(c0, c1))
-        if half is not None:
-            # _stride_mean on the window: the cumulative sums are zero before it and constant
-            # after it (the hats vanish there), so indices outside clip to its ends.
-            C = np.concatenate([np.zeros((1, c1 - c0)), np.cumsum(x, axis=0)], axis=0)
-            sl = slice(w0, w1)
-
-            def at(j, f, C=C, w0=w0, m=w1 - w0):
-                return C[np.clip(j - w0, 0, m)] * (1 - f) + C[np.clip(j + 1 - w0, 0, m)] * f
-
-            x = (at(j_hi[sl], f_hi[sl]) - at(j_lo[sl], f_lo[sl])) / width[sl]
-        if w.size >= 64 and x.shape[0] >= w.size:
-            y = oaconvolve(x, w[:, None], mode="same", axes=0)
-        else:
-            y = gaussian_filter1d(x, sigma, axis=0, mode="constant")
-        y = (y / norm[w0:w1, None])[::step]
+        y = L(_hat_basis(t_s[w0:w1], knots_s, slice(c0, c1)), w0, w1)[::step]
         r = np.arange(w0 // step, w0 // step + y.shape[0])
         rows.append(np.repeat(r, c1 - c0))
         cols.append(np.tile(np.arange(c0, c1), r.size))
@@ -374,23 +399,16 @@ class TiltBiasCorrector(Estimator):
             # Gaussian removes what varies from stride to stride.
             half = 0.5 * stride_period_s(t_s, a, fs_hz) * fs_hz
             valid = (np.arange(n) + 0.5 - half >= 0) & (np.arange(n) + 0.5 + half <= n)
-
-            def L(x):
-                return _lowpass(_stride_mean(x, half), sig)
         else:
+            half = None
             valid = np.ones(n, dtype=bool)
-
-            def L(x):
-                return _lowpass(x, sig)
-
         # The equations are decimated to ~10 Hz after the low-pass: neighbours are redundant.
         step = max(1, round(fs_hz / 10.0))
-        s = slice(None, None, step)
         # L(B) at the decimated rows, as a sparse matrix: a knot's filtered hat is zero
         # beyond its support widened by the stride mean and the Gaussian's radius, so each
         # block of knots is filtered on that window only (the dense (N, K) basis grows with
         # the square of the series' length: hundreds of MB on a 10-minute series).
-        LBs = _filtered_hat_basis(t_s, knots, half if self.stride_average else None, sig, step)
+        LBs = _filtered_hat_basis(t_s, knots, half, sig, step)
         # Near the ends the low-pass sees a truncated window (its unnormalised gain drops
         # to 1/2): those equations average fewer strides, so they count less and the
         # smoothness prior carries the tilt from the interior.
@@ -400,46 +418,62 @@ class TiltBiasCorrector(Estimator):
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
         D = np.diff(np.eye(nk), 2, axis=0)
         g = GRAVITY_M_S2
+        Lw = _WindowedLowpass(n, half, sig, step)
+        B_rows = LBs.tocsr()
         for _ in range(3):
-            R_c = _tilt_rotation(_piecewise_linear(t_s, knots, theta)).inv() * R_meas
-            M = R_c.as_matrix()  # (N, 3, 3)
-            m = np.einsum("nij,nj->ni", M, a - b)
-            Lm = L(m[:, :2])
-            LR = L(M[:, :2, :].reshape(n, 6)).reshape(n, 2, 3)
-            # Heading of S's y axis (the sagittal rotation axis) in W; its rate marks turns.
-            head = np.unwrap(np.arctan2(M[:, 1, 1], M[:, 0, 1]))
-            w_rate = np.gradient(_lowpass(head, sig), t_s)
-            w = 1.0 / (1.0 + (w_rate / self.turn_rate_scale_rad_s) ** 2)
-            w = w * valid * edge_w
-            # Mean weight 1: the balance between data and the priors does not depend on how
-            # much of the walk turns.
-            w /= w.mean()
-            # Normal equations of the weighted system (rows x: [0, g L(B), L(R_c)_x] theta_y
-            # and b; rows y: [-g L(B), 0, L(R_c)_y]), formed from the sparse L(B) without the
-            # tall (2 N/10, 2K+3) matrices. Small rotation d about x, y of the corrected
-            # frame: L[m]_xy changes by g (-d_y, d_x) ... so the residual
-            # L[m] = g (d_y, -d_x) + L[R_c]_xy db.
-            ws = w[s]
-            LRx = LR[s, 0, :] if est_b else np.zeros((ws.size, 3))
-            LRy = LR[s, 1, :] if est_b else np.zeros((ws.size, 3))
-            yx, yy = Lm[s, 0], Lm[s, 1]
-            BtWB = (LBs.T @ LBs.multiply(ws[:, None])).toarray()
-            WB = LBs.T  # (K, nz) sparse
+            # The equations block by block of samples (each with the filter's margin on both
+            # sides): the per-sample rotations and their low-passed copies of a whole
+            # 10-minute series took ~30 MB, growing with its length.
             G = np.zeros((2 * nk + 3, 2 * nk + 3))
-            G[:nk, :nk] = g * g * BtWB
-            G[nk : 2 * nk, nk : 2 * nk] = g * g * BtWB
-            G[:nk, 2 * nk :] = -g * (WB @ (ws[:, None] * LRy))
-            G[nk : 2 * nk, 2 * nk :] = g * (WB @ (ws[:, None] * LRx))
+            rhs = np.zeros(2 * nk + 3)
+            w_sum = 0.0
+            for c0 in range(0, n, _SAMPLE_BLOCK):
+                c1 = min(n, c0 + _SAMPLE_BLOCK)
+                w0, w1 = max(c0 - Lw.margin, 0), min(c1 + Lw.margin, n)
+                sl = slice(w0, w1)
+                R_c = _tilt_rotation(_piecewise_linear(t_s[sl], knots, theta)).inv() * R_meas[sl]
+                M = R_c.as_matrix()  # (W, 3, 3)
+                m = np.einsum("nij,nj->ni", M, a[sl] - b)
+                Lm = Lw(m[:, :2], w0, w1)
+                LR = Lw(M[:, :2, :].reshape(-1, 6), w0, w1).reshape(-1, 2, 3)
+                # Heading of S's y axis (the sagittal rotation axis) in W; its rate marks
+                # turns. (A window's unwrapped heading differs from the series' by a multiple
+                # of 2 pi, which the rate does not see.)
+                head = np.unwrap(np.arctan2(M[:, 1, 1], M[:, 0, 1]))
+                w_rate = np.gradient(Lw(head, w0, w1, stride=False), t_s[sl])
+                w = 1.0 / (1.0 + (w_rate / self.turn_rate_scale_rad_s) ** 2)
+                w = w * valid[sl] * edge_w[sl]
+                w_sum += float(w[c0 - w0 : c1 - w0].sum())
+                # This block's decimated rows.
+                d0 = -(-c0 // step) * step
+                rows = np.arange(d0, c1, step)
+                loc = rows - w0
+                ws = w[loc]
+                LRx = LR[loc, 0, :] if est_b else np.zeros((ws.size, 3))
+                LRy = LR[loc, 1, :] if est_b else np.zeros((ws.size, 3))
+                yx, yy = Lm[loc, 0], Lm[loc, 1]
+                # Normal equations of the weighted system (rows x: [0, g L(B), L(R_c)_x]
+                # for theta_y and b; rows y: [-g L(B), 0, L(R_c)_y]), from the sparse L(B)
+                # without the tall (2 N/10, 2K+3) matrices. Small rotation d about x, y of
+                # the corrected frame: L[m]_xy changes by g (-d_y, d_x) ... so the residual
+                # L[m] = g (d_y, -d_x) + L[R_c]_xy db.
+                Bb = B_rows[d0 // step : d0 // step + rows.size]
+                BtWB = (Bb.T @ Bb.multiply(ws[:, None])).toarray()
+                G[:nk, :nk] += g * g * BtWB
+                G[nk : 2 * nk, nk : 2 * nk] += g * g * BtWB
+                G[:nk, 2 * nk :] += -g * (Bb.T @ (ws[:, None] * LRy))
+                G[nk : 2 * nk, 2 * nk :] += g * (Bb.T @ (ws[:, None] * LRx))
+                G[2 * nk :, 2 * nk :] += LRx.T @ (ws[:, None] * LRx) + LRy.T @ (ws[:, None] * LRy)
+                rhs[:nk] += -g * (Bb.T @ (ws * yy))
+                rhs[nk : 2 * nk] += g * (Bb.T @ (ws * yx))
+                rhs[2 * nk :] += LRx.T @ (ws * yx) + LRy.T @ (ws * yy)
+            # Weights of mean 1: the balance between data and the priors does not depend on
+            # how much of the walk turns.
+            w_mean = w_sum / n
+            G /= w_mean
+            rhs /= w_mean
             G[2 * nk :, :nk] = G[:nk, 2 * nk :].T
             G[2 * nk :, nk : 2 * nk] = G[nk : 2 * nk, 2 * nk :].T
-            G[2 * nk :, 2 * nk :] = LRx.T @ (ws[:, None] * LRx) + LRy.T @ (ws[:, None] * LRy)
-            rhs = np.concatenate(
-                [
-                    -g * (WB @ (ws * yy)),
-                    g * (WB @ (ws * yx)),
-                    LRx.T @ (ws * yx) + LRy.T @ (ws * yy),
-                ]
-            )
             reg = [
                 np.hstack([self.smoothness * g * D, np.zeros_like(D), np.zeros((len(D), 3))]),
                 np.hstack([np.zeros_like(D), self.smoothness * g * D, np.zeros((len(D), 3))]),
