@@ -19,6 +19,9 @@ if TYPE_CHECKING:
 
 __all__ = ["run_gait"]
 
+#: Rows per block when gait.csv is formatted.
+_CSV_BLOCK = 8192
+
 
 def _fmt(x: float, digits: int) -> str:
     return "" if x != x else f"{x:.{digits}f}"
@@ -150,15 +153,20 @@ def run_gait(run: _Run) -> dict[str, Any]:
     t_s = (rows_t - run.shift_ns - run.t0_ns) / NS_PER_S
     est = phase_est if phase_est is not None else np.full(rows_t.shape, np.nan)
     with CsvTable(run.work / "gait.csv", GAIT_COLUMNS) as table:
-        table.add_many(
-            [
-                (_fmt(a, 6), int(s), _fmt(v, 4), int(h), _fmt(p, 5), _fmt(e, 5))
-                for a, s, v, h, p, e in zip(
-                    t_s.tolist(), rows_t.tolist(), voltage.tolist(), strike_flag.tolist(),
-                    phase_ref.tolist(), est.tolist(), strict=False,
-                )
-            ]
-        )  # fmt: skip
+        # Formatted block by block: the strings of a whole walk's rows would take ~25 MB
+        # per 10 minutes.
+        for i in range(0, rows_t.size, _CSV_BLOCK):
+            sl = slice(i, i + _CSV_BLOCK)
+            table.add_many(
+                [
+                    (_fmt(a, 6), int(s), _fmt(v, 4), int(h), _fmt(p, 5), _fmt(e, 5))
+                    for a, s, v, h, p, e in zip(
+                        t_s[sl].tolist(), rows_t[sl].tolist(), voltage[sl].tolist(),
+                        strike_flag[sl].tolist(), phase_ref[sl].tolist(), est[sl].tolist(),
+                        strict=False,
+                    )
+                ]
+            )  # fmt: skip
     return out
 
 
