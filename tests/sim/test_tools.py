@@ -32,4 +32,5 @@ def test_bench_sim_tool_reports_ratios():
     res = json.loads(r.stdout)
     assert res["depth_frames"] == 45 and res["imu_samples"] == 100
     assert res["simulate_walk_s"] > 0 and res["ratio_to_raycast"] > 0
-    assert res["real_time_factor"] == pytest.approx(res["simulate_walk_s"] / 1.0, rel=0.01)
+    # simulate_walk_s is rounded to 0.01 s, real_time_factor to 0.001: compare within that.
+    assert res["real_time_factor"] == pytest.approx(res["simulate_walk_s"] / 1.0, abs=0.006)
