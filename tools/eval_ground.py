@@ -123,7 +123,9 @@ def run(
 
     mount = read_mount(path.with_name(path.stem + ".mount.yaml"))
     with open_recording(path) as rec:
-        tab = ground_table(rec, mount, config)
+        # The raw IMU orientation, as in the dissertation (Figure 28, Table 4); the corrected
+        # variants below are computed from the same planes.
+        tab = ground_table(rec, mount, config, tilt_correction=False)
         truth = rec.read_truth()
         imu = rec.read_imu() if tilt_correction else None
     st = tab["stamp_ns"]
@@ -380,14 +382,22 @@ def figure28(runs: list[dict], out: Path) -> dict:
     return summary
 
 
-def table4(runs: list[dict]) -> list[dict]:
+def table4(runs: list[dict], variant: str | None = None) -> list[dict]:
+    """Inclination mean +- std per trial and lap; ``variant`` names a corrected world normal
+    (``normal_w_<variant>``, e.g. ``calib``) instead of the raw IMU's."""
+    from vdga.ground import inclinations_deg
+
     rows = []
     for i, r in enumerate(runs):
         cw = split_laps(r)
-        ok = (r["status"] == FrameStatus.OK) & np.isfinite(r["incl_x_deg"])
+        if variant is None:
+            incl_x, incl_y = r["incl_x_deg"], r["incl_y_deg"]
+        else:
+            incl_x, incl_y = inclinations_deg(r[f"normal_w_{variant}"])
+        ok = (r["status"] == FrameStatus.OK) & np.isfinite(incl_x)
         for lap, sel in (("CW", cw), ("CCW", ~cw)):
             m = ok & sel
-            ix, iy = r["incl_x_deg"][m], r["incl_y_deg"][m]
+            ix, iy = incl_x[m], incl_y[m]
             subj = SUBJECTS[i] if i < len(SUBJECTS) else str(i + 1)
             ref = TABLE4.get((subj, lap))
             rows.append({
@@ -509,8 +519,8 @@ def main(argv=None) -> int:
                 key = f"{terrain}/{cname}" if a.seeds == 1 else f"{terrain}/s{seed}/{cname}"
                 results["accuracy"][key] = m
                 sel = (r["status"] == FrameStatus.OK) & r["visible"]
-                for vname in ("default", "tilt_gyro20", "calib"):
-                    nw = r["normal_w"] if vname == "default" else r.get(f"normal_w_{vname}")
+                for vname in ("raw", "tilt_gyro20", "calib"):
+                    nw = r["normal_w"] if vname == "raw" else r.get(f"normal_w_{vname}")
                     if nw is None:
                         continue
                     e = angle_deg(nw, r["n_w_true"])[sel]
@@ -529,7 +539,7 @@ def main(argv=None) -> int:
     for (terrain, cname, vname), es in pooled.items():
         results["pooled"][f"{terrain}/{cname}/{vname}"] = _pool(es)
     for cname in configs:
-        for vname in ("default", "tilt_gyro20", "calib"):
+        for vname in ("raw", "tilt_gyro20", "calib"):
             es = [e for (t, c, v), lst in pooled.items() if c == cname and v == vname
                   and t != "stairs" for e in lst]  # fmt: skip
             if es:
@@ -558,6 +568,9 @@ def main(argv=None) -> int:
         print_tilt(f"hallway_s{i + 1}", "default", m)
     results["figure28"] = figure28(hruns, a.out / "fig28_normal_across_gait.png")
     results["table4"] = table4(hruns)
+    best = next((v for v in ("calib", "tilt_gyro20") if f"normal_w_{v}" in hruns[0]), None)
+    if best is not None:
+        results[f"table4_{best}"] = table4(hruns, best)
     print("\nTable 4 (simulated | dissertation), inclination mean +- std [deg]")
     for row in results["table4"]:
         dx, dy = row["dissertation_x"], row["dissertation_y"]
@@ -566,6 +579,13 @@ def main(argv=None) -> int:
             f"y {row['incl_y'][0]:6.2f} +- {row['incl_y'][1]:4.2f}   |  "
             + (f"x {dx[0]:6.2f} +- {dx[1]:4.2f}  y {dy[0]:6.2f} +- {dy[1]:4.2f}" if dx else "")
         )
+    if best is not None:
+        print(f"\nTable 4 through vdga's corrected orientation ({best}), mean +- std [deg]")
+        for row in results[f"table4_{best}"]:
+            print(
+                f"  {row['subject']:4s} {row['lap']:4s} x {row['incl_x'][0]:6.2f} +- "
+                f"{row['incl_x'][1]:4.2f}  y {row['incl_y'][0]:6.2f} +- {row['incl_y'][1]:4.2f}"
+            )
     (a.out / "results.json").write_text(json.dumps(results, indent=2))
     print(f"\nwrote {a.out / 'results.json'} and {a.out / 'fig28_normal_across_gait.png'}")
     return 0
