@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from tests._cli import run_cli
 from vdga.cli import main
 from vdga.io import RecordingWriter, read_accel_bias
 from vdga.sim import WalkConfig, WalkSimulator
@@ -15,13 +16,7 @@ BIAS = (0.04, -0.03, 0.02)
 
 
 def _run(argv, capsys):
-    code = 0
-    try:
-        main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_cli(argv, capsys)
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests._cli import run_cli
 from vdga.cli import main
 from vdga.io import RecordingWriter, read_mount
 from vdga.sim._calibration import CalibrationSequence, CalibrationSimConfig, simulate_calibration
@@ -18,13 +19,7 @@ TARGET = (
 
 
 def _run(argv, capsys):
-    code = 0
-    try:
-        main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_cli(argv, capsys)
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,8 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 
-from vdga.cli import main
+from tests._cli import run_cli
 from vdga.config import VdgaConfig
 from vdga.io import write_accel_bias
 from vdga.pipeline import PipelineConfig, process_recording
@@ -46,10 +45,7 @@ def test_known_bias_is_used_and_lowers_the_world_error(sim_walk_level, tmp_path)
 
 
 def _run(capsys, *argv):
-    with pytest.raises(SystemExit) as exc:
-        main(list(map(str, argv)))
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
+    return run_cli(argv, capsys)
 
 
 def test_cli_accel_bias_file(sim_walk_level, tmp_path, capsys):

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from tests._cli import run_cli
 from vdga._errors import ConfigError
-from vdga.cli import main
 from vdga.conventions import GRAVITY_M_S2
 from vdga.io import open_recording
 from vdga.sim import (
@@ -33,13 +33,7 @@ QUIET = ImuSimConfig(
 
 
 def _run(argv, capsys):
-    code = 0
-    try:
-        main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_cli(argv, capsys)
 
 
 def test_fixed_bias_changes_only_the_bias():
