@@ -21,6 +21,25 @@ if TYPE_CHECKING:
 
 __all__ = ["estimate_phase"]
 
+#: Most training rows a self-trained model is fitted on (6.7 minutes at 100 Hz): above it the
+#: training rows are thinned evenly (every k-th), so the fit's memory stops growing with the
+#: walk. Neighbouring 100 Hz samples carry nearly the same information (a stride is ~110 of
+#: them), so on a 10-minute walk (35,000 training rows, not thinned) nothing changes, and
+#: thinning a 10-minute walk's rows by 2 moved its errors by < 0.1 % of the cycle (measured,
+#: docs/pipeline.md "Memory").
+MAX_TRAIN_ROWS = 40_000
+
+
+def thin_rows(rows: np.ndarray, max_rows: int = MAX_TRAIN_ROWS) -> tuple[np.ndarray, int]:
+    """At most ``max_rows`` of the True rows of a mask, evenly (every k-th); returns (mask, k)."""
+    idx = np.flatnonzero(rows)
+    if idx.size <= max_rows:
+        return rows, 1
+    k = -(-idx.size // max_rows)
+    out = np.zeros_like(rows, dtype=bool)
+    out[idx[::k]] = True
+    return out, k
+
 
 def _walk(run: _Run, ground, strikes):
     """This recording's gait data as the gait area's GaitWalk (labelled from our strikes)."""
@@ -79,6 +98,19 @@ def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
         run.skip("phase estimate: no --gait-model and no phase labels to train one")
         return None
     return _self_trained(run, out, ground)
+
+
+def _thinned(fit, factors: list[int]):
+    """``fit(walks, rows)`` with each walk's training rows thinned to MAX_TRAIN_ROWS."""
+
+    def thinned_fit(walks, rows=None):
+        if rows is not None:
+            pairs = [thin_rows(r) for r in rows]
+            rows = [r for r, _ in pairs]
+            factors.extend(k for _, k in pairs)
+        return fit(walks, rows)
+
+    return thinned_fit
 
 
 def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
@@ -148,13 +180,17 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
         else out.get("heel_strikes_ns")
     )
     t_test0 = t_split + gap_ns
+    thinned: list[int] = []  # the thinning factor of each fit (1: all rows)
     for name in wanted:
         # Fitted with the gait area's phase-locked loop: `phase` is the raw regression (the
         # dissertation's estimate, also the gait.csv column), the tracked phase and cadence
         # give the next heel strike.
-        fit = partial(
-            fit_phase_model, features=name, regressor=PhasorRegressor(), config=cfg.gait,
-            tracker=TrackerConfig(),
+        fit = _thinned(
+            partial(
+                fit_phase_model, features=name, regressor=PhasorRegressor(), config=cfg.gait,
+                tracker=TrackerConfig(),
+            ),
+            thinned,
         )  # fmt: skip
         entry: dict[str, Any] = {}
         try:
@@ -186,6 +222,12 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
         if name == main_name:
             main_phase = phase
     report["phase_column"] = main_name if main_phase is not None else None
+    if max(thinned, default=1) > 1:
+        report["training_rows_thinned_every"] = max(thinned)
+        run.notes.append(
+            f"self-trained phase model: training rows thinned evenly to at most "
+            f"{MAX_TRAIN_ROWS} (every {max(thinned)}th) to bound memory"
+        )
     summ["self_trained_model"] = report
     out["phase_errors"] = errors_hist
     return main_phase
