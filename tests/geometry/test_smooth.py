@@ -280,3 +280,21 @@ def test_bias_step_blockwise_equals_one_least_squares(monkeypatch):
     want = np.linalg.lstsq(M, -r.reshape(-1), rcond=None)[0]
     monkeypatch.setattr(_smooth, "_BIAS_BLOCK", 700)  # several blocks, a short last one
     np.testing.assert_allclose(_smooth._bias_step(Q, dt, r), want, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("window_s", [20.0, np.inf])
+def test_long_window_by_blocks_equals_one_block(monkeypatch, window_s):
+    """The long-window smoother's passes block by block (gyro integration with a carried
+    rotation, mean and residuals accumulated) give the result of one block, with a gap."""
+    t, q, w, _ = synthetic(duration_s=60.0, seed=3)
+    t = t.copy()
+    t[3000:] += 300_000_000  # a gap: two segments
+    monkeypatch.setattr(_smooth, "_BLOCK", 10**9)
+    whole = GyroOrientationSmoother(window_s=window_s, gyro_bias="fit").fit(t, q, w)
+    monkeypatch.setattr(_smooth, "_BLOCK", 700)
+    blocks = GyroOrientationSmoother(window_s=window_s, gyro_bias="fit").fit(t, q, w)
+    assert whole.n_segments_ == 2 and whole.correction_rms_deg_ > 0.05
+    d = Rotation.from_quat(whole.quat_xyzw_) * Rotation.from_quat(blocks.quat_xyzw_).inv()
+    assert np.degrees(d.magnitude()).max() < 1e-9
+    np.testing.assert_allclose(blocks.gyro_bias_rad_s_, whole.gyro_bias_rad_s_, atol=1e-12)
+    np.testing.assert_array_equal(blocks.smoothed_, whole.smoothed_)

@@ -41,6 +41,8 @@ _MAX_OFFSETS = 100
 _MIN_BIAS_SPAN_S = 5.0
 # Samples per block of the gyro-bias least squares (bounded memory on long segments).
 _BIAS_BLOCK = 4096
+# Samples per block of the long-window passes (bounded memory on long segments).
+_BLOCK = 8192
 
 
 def _integrate(gyro_rad_s: np.ndarray, dt_s: np.ndarray) -> Rotation:
@@ -57,7 +59,44 @@ def _integrate(gyro_rad_s: np.ndarray, dt_s: np.ndarray) -> Rotation:
     return Q
 
 
-def _bias_step(Q: Rotation, dt_s: np.ndarray, r: np.ndarray) -> np.ndarray:
+def _integrate_blocks(gyro_rad_s: np.ndarray, dt_s: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """:func:`_integrate` of ``gyro - bias`` block by block (each block's prefix product
+    times the rotation carried from the blocks before): quaternions (M, 4)."""
+    m = gyro_rad_s.shape[0]
+    out = np.empty((m, 4))
+    carry = Rotation.identity()
+    for k0 in range(0, m, _BLOCK):
+        k1 = min(m, k0 + _BLOCK)
+        Qb = carry * _integrate(gyro_rad_s[k0:k1] - bias, dt_s[k0 : k1 - 1])
+        out[k0:k1] = Qb.as_quat()
+        if k1 < m:
+            w = 0.5 * (gyro_rad_s[k1 - 1] + gyro_rad_s[k1]) - bias
+            carry = Qb[-1] * Rotation.from_rotvec(w * dt_s[k1 - 1])
+    return out
+
+
+def _drift_free_mean_rotation(R: Rotation, i0: int, Q: np.ndarray) -> Rotation:
+    """Mean of ``D(k) = R(i0 + k) Q(k)^-1`` (scipy's quaternion mean: the main eigenvector
+    of the summed outer products), accumulated block by block."""
+    K = np.zeros((4, 4))
+    for k0 in range(0, Q.shape[0], _BLOCK):
+        k1 = min(Q.shape[0], k0 + _BLOCK)
+        d = (R[i0 + k0 : i0 + k1] * Rotation.from_quat(Q[k0:k1]).inv()).as_quat()
+        K += d.T @ d
+    return Rotation.from_quat(np.linalg.eigh(K)[1][:, -1])
+
+
+def _residual_rotvecs(R: Rotation, i0: int, Q: np.ndarray, C: Rotation) -> np.ndarray:
+    """``log(C^-1 R(i0 + k) Q(k)^-1)`` (M, 3), block by block."""
+    r = np.empty((Q.shape[0], 3))
+    Ci = C.inv()
+    for k0 in range(0, Q.shape[0], _BLOCK):
+        k1 = min(Q.shape[0], k0 + _BLOCK)
+        r[k0:k1] = (Ci * R[i0 + k0 : i0 + k1] * Rotation.from_quat(Q[k0:k1]).inv()).as_rotvec()
+    return r
+
+
+def _bias_step(Q: np.ndarray | Rotation, dt_s: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Least-squares ``(c, db)`` (6,) of ``c + A(k) db = -r(k)`` over the samples k, with
     ``A(k) = sum_{i<k} Q(i) dt_i`` (3x3).
 
@@ -65,16 +104,17 @@ def _bias_step(Q: Rotation, dt_s: np.ndarray, r: np.ndarray) -> np.ndarray:
     next rows, the right-hand side as a 7th column), so its memory does not grow with the
     segment's length; ``A`` is accumulated in the same order as one cumulative sum.
     """
-    m = len(Q)
+    Q = Q.as_quat() if isinstance(Q, Rotation) else Q
+    m = Q.shape[0]
     tri = np.zeros((0, 7))
     carry = np.zeros((1, 3, 3))
     for k0 in range(0, m, _BIAS_BLOCK):
         k1 = min(m, k0 + _BIAS_BLOCK)
         # A(k0 .. k1-1): the carry A(k0), then the running sum of this block's terms.
-        T = Q[k0 : k1 - 1].as_matrix() * dt_s[k0 : k1 - 1, None, None]
+        T = Rotation.from_quat(Q[k0 : k1 - 1]).as_matrix() * dt_s[k0 : k1 - 1, None, None]
         A = np.cumsum(np.concatenate([carry, T]), axis=0)
         if k1 < m:
-            carry = A[-1:] + Q[k1 - 1].as_matrix()[None] * dt_s[k1 - 1]
+            carry = A[-1:] + Rotation.from_quat(Q[k1 - 1]).as_matrix()[None] * dt_s[k1 - 1]
         rows = np.concatenate(
             [np.tile(np.eye(3), (k1 - k0, 1)), A.reshape(-1, 3), -r[k0:k1].reshape(-1, 1)],
             axis=1,
@@ -199,34 +239,47 @@ class GyroOrientationSmoother(Estimator):
         # stay in the series (their orientation is kept) but break the integration.
         order = np.argsort(t_in, kind="stable")
         order = order[q_ok[order]]
-        ts = t_in[order]
-        first = np.concatenate([[True], np.diff(ts) > 0])
+        first = np.concatenate([[True], np.diff(t_in[order]) > 0])
         idx = order[first]
-        t, q, w, gok = t_in[idx], q_in[idx], w_in[idx], w_ok[idx]
+        del order, first
+        t, w, gok = t_in[idx], w_in[idx], w_ok[idx]
         m = t.size
-        R = Rotation.from_quat(q)
+        R = Rotation.from_quat(q_in[idx])
+        del idx
         t_s = (t - t[0]) / NS_PER_S
         dt = np.diff(t_s)
         # Segment breaks: a gap, or a sample without a gyro reading on either side.
         brk = (dt > self.max_gap_s) | ~gok[:-1] | ~gok[1:]
         seg = np.concatenate([[0], np.cumsum(brk)])
         w_f = np.where(gok[:, None], w, 0.0)
-        # Rotation over each interval from the trapezoidal rate (body frame S):
-        # R(k+1) = R(k) exp(0.5 (w_k + w_{k+1}) dt_k).
-        step = Rotation.from_rotvec(0.5 * (w_f[:-1] + w_f[1:]) * np.where(brk, 0.0, dt)[:, None])
+        del w
         half = 0.5 * self.window_s
         fs = 1.0 / float(np.median(dt)) if m > 1 else 1.0
         n_off = m - 1 if not np.isfinite(half * fs) else min(int(np.ceil(half * fs)) + 1, m - 1)
 
         bias = np.zeros(3)
         if self.gyro_bias == "none" and n_off <= _MAX_OFFSETS:
+            # Rotation over each interval from the trapezoidal rate (body frame S):
+            # R(k+1) = R(k) exp(0.5 (w_k + w_{k+1}) dt_k).
+            step = Rotation.from_rotvec(
+                0.5 * (w_f[:-1] + w_f[1:]) * np.where(brk, 0.0, dt)[:, None]
+            )
             R_s, cnt = self._offset_mean(R, step, seg, t_s, gok, half, n_off)
+            quat_s = R_s.as_quat()
+            del R_s, step
         else:
-            R_s, cnt, bias = self._drift_free_mean(R, w_f, dt, seg, t_s, gok, half)
+            quat_s, cnt, bias = self._drift_free_mean(R, w_f, dt, seg, t_s, gok, half)
         done = (cnt >= self.min_samples) & gok
-        R_s = Rotation.from_quat(np.where(done[:, None], R_s.as_quat(), R.as_quat()))
-        q_s = R_s.as_quat(canonical=True)
-        corr = np.degrees((R.inv() * R_s).magnitude())
+        # Kept as measured where not smoothed; the correction's angle; block by block.
+        q_s = np.empty((m, 4))
+        corr = np.empty(m)
+        for k0 in range(0, m, _BLOCK):
+            sl = slice(k0, k0 + _BLOCK)
+            R_m = R[sl]
+            R_b = Rotation.from_quat(np.where(done[sl, None], quat_s[sl], R_m.as_quat()))
+            q_s[sl] = R_b.as_quat(canonical=True)
+            corr[sl] = np.degrees((R_m.inv() * R_b).magnitude())
+        del quat_s
 
         # Back to the input rows: every valid-quaternion row takes its stamp's result.
         out = np.full((n, 4), np.nan)
@@ -278,9 +331,11 @@ class GyroOrientationSmoother(Estimator):
         ``D(k) = R(k) Q(k)^-1`` (``Q`` the gyro-integrated rotation from the segment's start)
         is constant for a perfect fusion and gyro; its windowed mean (rotation vectors
         relative to the segment's mean, cumulative sums) times ``Q(k)`` is the result.
-        Returns (Rotation (M), count (M), sample-weighted mean fitted bias (3,))."""
+        Every pass over a segment goes block by block of samples (``Q`` kept as quaternions),
+        so the transient memory does not grow with the segment's length.
+        Returns (quaternions (M, 4), count (M), sample-weighted mean fitted bias (3,))."""
         m = len(R)
-        quat = R.as_quat().copy()
+        quat = R.as_quat()
         cnt = np.ones(m)
         biases, weights = [], []
         for s in range(int(seg[-1]) + 1):  # one pass per segment (gaps are rare)
@@ -288,36 +343,40 @@ class GyroOrientationSmoother(Estimator):
             if sl.size < 2 or not gok[sl].all():
                 continue
             i0, i1 = sl[0], sl[-1] + 1
-            Rs, ws, dts, ts = R[i0:i1], w[i0:i1], dt[i0 : i1 - 1], t_s[i0:i1]
+            ws, dts, ts = w[i0:i1], dt[i0 : i1 - 1], t_s[i0:i1]
             b = np.zeros(3)
             fit = self.gyro_bias == "fit" and ts[-1] - ts[0] >= _MIN_BIAS_SPAN_S
             for _ in range(3 if fit else 1):
-                Q = _integrate(ws - b, dts)
-                D = Rs * Q.inv()
-                C = D.mean()
+                Q = _integrate_blocks(ws, dts, b)
+                C = _drift_free_mean_rotation(R, i0, Q)
                 if not fit:
                     break
                 # A bias change db turns D(k) into ~ D(k) exp(A(k) db) with
                 # A(k) = sum_{i<k} Q(i) dt_i (3x3): linear least squares for a constant
                 # c and db making C^-1 D(k) exp(A(k) db) ~ exp(c) for every k.
-                r = (C.inv() * D).as_rotvec()
+                r = _residual_rotvecs(R, i0, Q, C)
                 sol = _bias_step(Q, dts, r)
+                del r
                 b = b + sol[3:]
             if fit:
-                Q = _integrate(ws - b, dts)
-                D = Rs * Q.inv()
-                C = D.mean()
+                Q = _integrate_blocks(ws, dts, b)
+                C = _drift_free_mean_rotation(R, i0, Q)
                 biases.append(b)
                 weights.append(ts.size)
-            r = (C.inv() * D).as_rotvec()
+            r = _residual_rotvecs(R, i0, Q, C)
             cs = np.concatenate([np.zeros((1, 3)), np.cumsum(r, axis=0)])
-            lo = np.searchsorted(ts, ts - half - 1e-9, side="left")
-            hi = np.searchsorted(ts, ts + half + 1e-9, side="right")
-            rm = (cs[hi] - cs[lo]) / (hi - lo)[:, None]
-            quat[i0:i1] = (C * Rotation.from_rotvec(rm) * Q).as_quat()
-            cnt[i0:i1] = hi - lo
+            del r
+            for k0 in range(0, ts.size, _BLOCK):
+                k1 = min(ts.size, k0 + _BLOCK)
+                lo = np.searchsorted(ts, ts[k0:k1] - half - 1e-9, side="left")
+                hi = np.searchsorted(ts, ts[k0:k1] + half + 1e-9, side="right")
+                rm = (cs[hi] - cs[lo]) / (hi - lo)[:, None]
+                quat[i0 + k0 : i0 + k1] = (
+                    C * Rotation.from_rotvec(rm) * Rotation.from_quat(Q[k0:k1])
+                ).as_quat()
+                cnt[i0 + k0 : i0 + k1] = hi - lo
         bias = np.average(biases, axis=0, weights=weights) if biases else np.zeros(3)
-        return Rotation.from_quat(quat), cnt, bias
+        return quat, cnt, bias
 
     def smooth(self, stamp_ns, quat_xyzw, gyro_rad_s) -> np.ndarray:
         """``fit(...)`` and return the smoothed quaternions.
