@@ -304,6 +304,8 @@ class _Run:
                 else:
                     kinds.add(StreamKind.DEPTH)
                 self._pass(rec, kinds, counts["depth"])
+                # Nothing more is read: the bag's message index goes now (close is idempotent).
+                rec.close()
                 self.imu = self._finish_imu()
                 self.fsr = self._finish_fsr()
                 if StreamKind.DEPTH in kinds:
