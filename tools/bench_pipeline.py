@@ -12,6 +12,10 @@ first frames. Ratios against them hold on a loaded machine, where absolute numbe
 
     .venv/bin/python tools/bench_pipeline.py                 # 10-minute + 1-minute walks
     .venv/bin/python tools/bench_pipeline.py --duration 120 --short 30
+    .venv/bin/python tools/bench_pipeline.py --minutes 10 20 --default-only   # memory vs length
+
+Peak memory "whatever the recording's length" is checked by the ratio of the peak RSS at two
+lengths (1.0 = independent of length).
 
 The simulated recordings are cached (``--cache``, default /tmp/vdga-bench-cache).
 """
@@ -156,8 +160,22 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=Path("/tmp/vdga-bench-cache"))
     ap.add_argument("--cpu", type=int, default=None, help="CPU to pin to (default: the last)")
     ap.add_argument("--ground-frames", type=int, default=2000, help="frames of the ground baseline")
+    ap.add_argument(
+        "--minutes",
+        type=float,
+        nargs=2,
+        metavar=("A", "B"),
+        help="the two lengths in minutes, e.g. 10 20 (instead of --duration/--short)",
+    )
+    ap.add_argument(
+        "--default-only",
+        action="store_true",
+        help="only the default configuration at each length (no no-truth / no-rrd variants)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    if args.minutes:
+        args.short, args.duration = sorted(60.0 * m for m in args.minutes)
     cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
     long_rec, long_mount = recording(args.cache, args.duration)
     short_rec, short_mount = recording(args.cache, args.short)
@@ -176,6 +194,8 @@ def main() -> None:
         ("long", long_rec, long_mount, "no_truth_no_rrd"),
         ("short", short_rec, short_mount, "default"),
     )
+    if args.default_only:
+        runs = tuple(r for r in runs if r[3] == "default")
     for name, rec, mount, variant in runs:
         key = f"{name}_{variant}"
         print(f"running {key} ...", flush=True)
@@ -202,6 +222,8 @@ def main() -> None:
         f"= {load:.2f}"
     )
     for key in ("long_default", "long_no_truth", "long_no_truth_no_rrd", "short_default"):
+        if key not in res:
+            continue
         r = res[key]
         e2e = fps(r)
         dp = r["summary_timing"].get("frames_per_s") or float("nan")
@@ -211,17 +233,26 @@ def main() -> None:
             f"{r['wall_s']:.1f} s for {r['duration_s']:.0f} s; peak RSS {r['peak_rss_mb']:.0f} MB"
         )
     lr, sr = res["long_default"], res["short_default"]
+    bare = res.get("long_no_truth_no_rrd")
     lines.append(
         f"end to end (default) scaled to an idle core by the load factor: {fps(lr) * load:.0f} frames/s "
-        f"({fps(lr) * load / 450.0:.2f} of the target); without truth and .rrd: "
-        f"{fps(res['long_no_truth_no_rrd']) * load:.0f} frames/s"
+        f"({fps(lr) * load / 450.0:.2f} of the target)"
+        + (f"; without truth and .rrd: {fps(bare) * load:.0f} frames/s" if bare else "")
     )
     lines.append(
         f"ratios: end to end (default) / ground only = {fps(lr) / g_fps:.2f}; "
         f"peak RSS {args.duration:g} s / {args.short:g} s = {lr['peak_rss_mb'] / sr['peak_rss_mb']:.2f} "
         f"(1.0 = memory independent of length)"
     )
+    ratio = lr["peak_rss_mb"] / sr["peak_rss_mb"]
+    lines.append(
+        f"peak RSS (default): {args.short / 60:g} min {sr['peak_rss_mb']:.0f} MB, "
+        f"{args.duration / 60:g} min {lr['peak_rss_mb']:.0f} MB, ratio {ratio:.2f} "
+        f"(target: < 500 MB and ~1.0 whatever the length)"
+    )
     for key in ("long_default", "long_no_truth_no_rrd"):
+        if key not in res:
+            continue
         t = res[key]["summary_timing"]
         per = t.get("ms_per_frame_by_stage", {})
         fixed = {
