@@ -11,6 +11,9 @@ from vdga._errors import InputError
 
 __all__ = ["PhaseTracker", "TrackerConfig", "track_phase"]
 
+#: Samples per block when the tracker runs over a whole walk.
+_BLOCK = 8192
+
 
 @dataclass(frozen=True)
 class TrackerConfig:
@@ -112,8 +115,11 @@ def track_phase(
     f = np.full(t.size, np.nan)
     P = np.asarray(phasor, dtype=np.float64)
     ok = np.all(np.isfinite(P), axis=1)
-    tl, cl, sl = t.tolist(), P[:, 0].tolist(), P[:, 1].tolist()
-    for i in np.flatnonzero(ok).tolist():
-        ph[i] = tr.update(tl[i], cl[i], sl[i])
-        f[i] = tr.cadence_hz
+    # Python floats a block at a time (whole-walk lists took ~100 bytes per sample).
+    for b0 in range(0, t.size, _BLOCK):
+        b1 = min(t.size, b0 + _BLOCK)
+        tl, cl, sl = t[b0:b1].tolist(), P[b0:b1, 0].tolist(), P[b0:b1, 1].tolist()
+        for i in np.flatnonzero(ok[b0:b1]).tolist():
+            ph[b0 + i] = tr.update(tl[i], cl[i], sl[i])
+            f[b0 + i] = tr.cadence_hz
     return ph, f

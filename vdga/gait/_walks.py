@@ -32,6 +32,9 @@ __all__ = [
     "run_protocol",
 ]
 
+#: Rows per block when a model predicts over a whole walk.
+_PREDICT_BLOCK = 8192
+
 _DEFAULT_CONFIG = GaitConfig()
 
 
@@ -219,8 +222,13 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
     X = walk_features(walk, model.features)
     P = np.full((X.shape[0], 2), np.nan)
     ok = np.all(np.isfinite(X), axis=1)
-    if ok.any():
-        P[ok] = model.predict_phasor(X[ok])
+    # Row blocks: the regression is row by row, and the standardised copies of a whole
+    # walk's predictors grow with its length.
+    for b0 in range(0, X.shape[0], _PREDICT_BLOCK):
+        sl = slice(b0, b0 + _PREDICT_BLOCK)
+        okb = ok[sl]
+        if okb.any():
+            P[sl][okb] = model.predict_phasor(X[sl][okb])
     raw = np.full(X.shape[0], np.nan)
     raw[ok] = phasor_to_phase(P[ok])
     if track and model.tracker is not None:
