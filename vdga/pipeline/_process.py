@@ -51,6 +51,14 @@ _RRD_FLUSH_EVERY = 10
 _TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
 
 
+def _interp_window(interpolate, t: np.ndarray, q: np.ndarray, query_ns: np.ndarray):
+    """``interpolate(t, q, query_ns)`` on the samples from the one before the earliest query
+    to the one after the latest (the same neighbours, so the same slerp)."""
+    lo = max(int(np.searchsorted(t, query_ns.min(), side="right")) - 1, 0)
+    hi = min(int(np.searchsorted(t, query_ns.max(), side="left")) + 1, t.size)
+    return interpolate(t[lo:hi], q[lo:hi], query_ns)
+
+
 class _PeriodicFlush:
     """A visualizer whose Rerun stream is flushed to its sink every ``every`` depth images
     (bounded queue in the stream's writer); everything else is the wrapped visualizer's."""
@@ -601,18 +609,28 @@ class _Run:
                 from vdga.geometry import interpolate_orientation, smooth_if_consistent
 
                 try:
-                    q_s, change = smooth_if_consistent(
-                        imu["t"], corr.correct(imu["t"], imu["quat"]), imu["gyro"]
-                    )
+                    q_c = np.empty_like(imu["quat"])
+                    for i in range(0, q_c.shape[0], _SERIES_BLOCK):  # row by row: in blocks
+                        sl = slice(i, i + _SERIES_BLOCK)
+                        q_c[sl] = corr.correct(imu["t"][sl], imu["quat"][sl])
+                    q_s, change = smooth_if_consistent(imu["t"], q_c, imu["gyro"])
+                    del q_c
                 except InputError as exc:
                     q_s, change = None, float("nan")
                     self.skip(f"orientation smoothing: {exc}")
                 if q_s is not None:
                     good = np.all(np.isfinite(q_s), axis=1)
-                    R_fix = interpolate_orientation(imu["t"][good], q_s[good], st) * (
-                        interpolate_orientation(imu["t"], imu["quat"], st).inv()
-                    )
-                    nw[ok] = R_fix.apply(nw[ok])
+                    tg, qg = (imu["t"], q_s) if good.all() else (imu["t"][good], q_s[good])
+                    n_ok = nw[ok]
+                    # Slerp on the IMU samples around each block of frames only (the same
+                    # neighbours; a whole-series slerp held ~120 bytes per IMU sample).
+                    for i in range(0, st.size, _SERIES_BLOCK):
+                        sl = slice(i, i + _SERIES_BLOCK)
+                        R_fix = _interp_window(interpolate_orientation, tg, qg, st[sl]) * (
+                            _interp_window(interpolate_orientation, imu["t"], imu["quat"], st[sl])
+                        ).inv()
+                        n_ok[sl] = R_fix.apply(n_ok[sl])
+                    nw[ok] = n_ok
                     smoothed = True
                 elif np.isfinite(change):
                     self.skip(
