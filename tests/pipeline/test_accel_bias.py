@@ -68,3 +68,14 @@ def test_cli_accel_bias_in_wrong_units(sim_walk_level, tmp_path, capsys):
     assert code == 1
     assert "mg.yaml" in err and "m/s^2" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_bias_given_with_the_tilt_correction_off_is_reported_unused(sim_walk_level, tmp_path):
+    path, sim = sim_walk_level
+    cfg = VdgaConfig().replace(
+        pipeline=PipelineConfig(
+            rrd=False, figures=False, tilt_correction="none", accel_bias_m_s2=(0.01, 0.0, 0.0)
+        )
+    )
+    res = process_recording(path, tmp_path / "o", mount=sim.mount, config=cfg)
+    assert any("not used" in s and "accelerometer bias" in s for s in res.skipped)

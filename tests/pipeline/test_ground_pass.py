@@ -224,3 +224,24 @@ def test_gait_features_take_a_nan_world_normal_as_missing():
     np.testing.assert_array_equal(
         X[ti >= 100_000_000][:, cols], np.tile([0.0, 0.0, 1.0], ((ti >= 100_000_000).sum(), 1))
     )
+
+
+def test_a_second_run_gives_what_a_new_pass_gives(tmp_path):
+    """run() starts afresh: same rows and counters on the same input, not accumulated."""
+    from vdga.io import open_recording, read_mount
+    from vdga.pipeline import GroundPass
+    from vdga.records import StreamKind
+
+    path, mount_path = write_walk(tmp_path / "w.bag", Walk(duration_s=1.0))
+    mount = read_mount(mount_path)
+    with open_recording(path) as rec:
+        imu = rec.read_imu()
+        gp = GroundPass(camera=rec.camera, mount=mount, random_state=3)
+        first = gp.run(rec.stream({StreamKind.DEPTH}), imu.stamp_ns[:40], imu.quat_xyzw[:40])
+        a = {k: np.array(v) for k, v in first.columns_.arrays().items()}
+        n_a = gp.n_without_orientation_
+        gp.run(rec.stream({StreamKind.DEPTH}), imu.stamp_ns[:40], imu.quat_xyzw[:40])
+    b = gp.columns_.arrays()
+    assert n_a > 0 and gp.n_without_orientation_ == n_a
+    for k in ("normal_c", "height_m", "normal_w"):
+        np.testing.assert_array_equal(a[k], b[k])

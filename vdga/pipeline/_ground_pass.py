@@ -371,6 +371,9 @@ class GroundPass:
         from vdga.records import DepthFrame
 
         self.columns_ = cols = _PassColumns()
+        # A fresh estimator (seed, previous-plane seeding, counters): a second run() gives
+        # what a new GroundPass would.
+        self.__dict__.pop("estimator_", None)
         self._estimator()
         it = iter(frames)
         while True:

@@ -413,6 +413,13 @@ class _Run:
         The ground pass's orientation (:func:`vdga.pipeline.camera_orientations`: slerp on a
         window of the IMU samples collected so far; clamped within 0.05 s of their ends, none
         beyond; IMU gaps > 0.1 s are not bridged).
+
+        One known difference from ``vdga ground`` (which sees the whole series): a batch is
+        released when the IMU is late by more than the 0.5 s lookahead, so if the IMU drops
+        out for longer than that and then resumes, the (at most ~3) frames within 0.05 s
+        after its last sample before the dropout are clamped here and have no orientation in
+        ``vdga ground``. Holding them would need an unbounded queue during the dropout; the
+        common case, an IMU that ends before the depth stream, is the same in both.
         """
         if self.mount is None or self._imu_buf.n < 2:
             return np.full((len(stamps_ns), 3, 3), np.nan)
@@ -578,10 +585,18 @@ class _Run:
         the .rrd's plane patches keep the uncorrected orientation.
         """
         mode = self.config.pipeline.tilt_correction
+        given_bias = self.config.pipeline.accel_bias_m_s2 is not None
         if mode == "none":
+            if given_bias:
+                self.skip(
+                    "accelerometer bias: given, but not used (pipeline.tilt_correction: none)"
+                )
             return
         if self.imu is None or self.mount is None or self.frames.n == 0:
-            self.skip("tilt correction: needs the IMU, a mount and depth frames")
+            self.skip(
+                "tilt correction: needs the IMU, a mount and depth frames"
+                + ("; the given accelerometer bias is not used" if given_bias else "")
+            )
             return
         from scipy.spatial.transform import Rotation
 
