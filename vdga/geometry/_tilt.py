@@ -250,9 +250,11 @@ class TiltBiasCorrector(Estimator):
     accel_bias_m_s2 : array-like of 3 floats or None
         A known accelerometer bias in S, m/s^2 (measured = true + bias), e.g. from
         ``vdga calibrate-accel`` (:func:`vdga.io.read_accel_bias`). It is subtracted and held
-        fixed (``accel_bias_prior`` is then not used): on a straight walk a walk cannot tell
-        the bias from a tilt, and a bias known to 1 mg beats what turns reveal (measured on
-        simulated walks: world-normal error median 0.38 -> 0.18 deg, docs/ground.md).
+        fixed (``accel_bias_prior`` is then not used): on a straight walk the walk cannot tell
+        the bias from a tilt (tools/eval_tilt_bias.py, 8 seeds x 60 s straight walks: the
+        orientation's inclination error after tilt correction and smoothing, pooled median,
+        0.41 deg with the bias estimated from the walk, 0.14 deg with a calibrated one;
+        docs/ground.md).
     turn_rate_scale_rad_s : float
         Samples are weighted by ``1 / (1 + (w / scale)^2)`` with ``w`` the low-passed rate of
         change of the walking heading (the heading of S's y axis, the shank's sagittal
