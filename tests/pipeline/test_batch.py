@@ -231,3 +231,46 @@ def test_a_worker_dying_outright_does_not_stop_the_others(tmp_path, monkeypatch,
     assert rows["crash.bag"]["status"] == "done" and read_marker(out / "crash") is not None
     assert {rows[f"{n}.bag"]["status"] for n in ("a", "b", "c")} == {"up_to_date"}
     assert not [p.name for p in (out / "crash").iterdir() if p.name.startswith(".partial-")]
+
+
+_MANY_TASKS = """
+import sys
+from pathlib import Path
+
+from vdga.config import VdgaConfig
+from vdga.pipeline._batch import RecordingTask, _run_pool
+
+root = Path(sys.argv[1])
+(root / "not-a-folder").write_text("")
+n = int(sys.argv[2])
+# Missing recordings fail at once; their error file cannot be written (its folder would be
+# under a regular file), so the run writes nothing.
+tasks = [
+    RecordingTask(root / f"missing-{i}.bag", root / "not-a-folder" / str(i), None,
+                  VdgaConfig(), None, True)
+    for i in range(n)
+]
+got = {}
+_run_pool(tasks, 2, lambda i, row: got.setdefault(i, row))
+assert sorted(got) == list(range(n)), len(got)
+assert all(
+    r["status"] == "failed" and r["reason"] == f"{tasks[i].recording}: no such file or folder"
+    for i, r in got.items()
+)
+print("rows", len(got))
+"""
+
+
+def test_thousands_of_tasks_in_worker_processes_all_finish(tmp_path):
+    """5,000 fast tasks under --jobs 2: every one gets its row. The workers' notes of which
+    task they start must not back up (a pipe read only at the end filled after ~3,500 notes
+    and hung the study); run in a subprocess so that a hang fails instead of stalling."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _MANY_TASKS, str(tmp_path), "5000"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["rows", "5000"]

@@ -265,7 +265,8 @@ def make_tasks(
     ]
 
 
-#: Worker side of :func:`_run_pool`: where a worker says which task it starts.
+#: Worker side of :func:`_run_pool`: one byte per task of the study in shared memory, set
+#: to 1 by the worker that starts it.
 _STARTED = None
 
 
@@ -275,9 +276,10 @@ def _pool_init(started) -> None:
 
 
 def _pool_task(i: int, task: RecordingTask) -> dict:
-    # SimpleQueue.put writes to the pipe at once (no feeder thread): the note survives a
-    # worker that dies right after it.
-    _STARTED.put(i)
+    # A store into shared memory: visible to the parent even when this worker dies right
+    # after it, and it never blocks (a queue read only after the pool ends would fill its
+    # pipe after a few thousand notes and stall every worker).
+    _STARTED[i] = 1
     return run_task(task)
 
 
@@ -346,11 +348,13 @@ def _run_pool(tasks: list[RecordingTask], jobs: int, on_row: Callable[[int, dict
     ctx = multiprocessing.get_context("spawn")
     todo = list(range(len(tasks)))
     while todo:
-        started_q = ctx.SimpleQueue()
+        # Unsynchronised: each byte has one writer (the worker running that task) and the
+        # parent reads them only once the pool has shut down.
+        started_flags = ctx.RawArray("b", len(tasks))
         broken: list[int] = []
         with ProcessPoolExecutor(
             max_workers=min(jobs, len(todo)), mp_context=ctx,
-            initializer=_pool_init, initargs=(started_q,),
+            initializer=_pool_init, initargs=(started_flags,),
         ) as pool:  # fmt: skip
             futures = {pool.submit(_pool_task, i, tasks[i]): i for i in todo}
             try:
@@ -367,10 +371,7 @@ def _run_pool(tasks: list[RecordingTask], jobs: int, on_row: Callable[[int, dict
                 raise
         if not broken:
             return
-        started = set()
-        while not started_q.empty():
-            started.add(started_q.get())
-        started_q.close()
+        started = {i for i in broken if started_flags[i]}
         # A worker that died outside any task leaves no suspect: isolate every broken task.
         suspects = sorted(i for i in broken if i in started) or sorted(broken)
         for i in suspects:
