@@ -59,3 +59,19 @@ def test_eval_table4_and_figure(sim_walk_hallway, tmp_path):
     fig = eval_ground.figure28([r], tmp_path / "fig.png")
     assert (tmp_path / "fig.png").stat().st_size > 10_000
     assert 0 <= fig["angle_to_mean_deg"]["mean"] < 10
+
+
+def test_eval_tilt_bias_small(tmp_path, capsys):
+    """tools/eval_tilt_bias.py on one 20 s level walk: the calibrated bias is found to a few
+    mm/s^2 and its world-frame error is well below the walk-estimated one (seed 1's lateral
+    bias, -0.066 m/s^2, is unobservable on a straight walk)."""
+    import eval_tilt_bias
+
+    out = tmp_path / "tb.json"
+    args = ["--seeds", "1", "--terrains", "level", "--duration", "20", "--json", str(out)]
+    assert eval_tilt_bias.main(args) == 0
+    d = json.loads(out.read_text())
+    assert d["rows"][0]["calibrated_error_m_s2"] < 0.01
+    est, cal = d["pooled"]["level/estimated"], d["pooled"]["level/calibrated"]
+    assert cal["median"] < 0.7 * est["median"], (est, cal)
+    assert "pooled median" in capsys.readouterr().out
