@@ -156,6 +156,22 @@ def sniff_format(path: str | Path) -> str:
     raise RecordingError(path, f"file is {what} (suffix {suffix!r}); {_EXPECTED}")
 
 
+def _room(a: np.ndarray, n: int) -> np.ndarray:
+    """``a`` itself when it has at least ``n`` rows (axis 0), else a copy with its first
+    ``len(a)`` rows and room for at least ``n``: the capacity doubles, so filling row by row
+    stays linear when a file's message count (which sizes the arrays) is understated."""
+    if n <= len(a):
+        return a
+    out = np.empty((max(n, 2 * len(a), 64), *a.shape[1:]), dtype=a.dtype)
+    out[: len(a)] = a
+    return out
+
+
+def _trimmed(a: np.ndarray, n: int) -> np.ndarray:
+    """The first ``n`` rows of ``a``; a copy when shorter (a view would keep the buffer)."""
+    return a if n == len(a) else a[:n].copy()
+
+
 def _compact_ros1_index(reader: Any) -> None:
     """Swap AnyReader's (unopened) ROS1 readers for the compact-index one (vdga.io._rosbag1):
     rosbags' per-message index objects grow with the recording (~70 MB on 10 minutes)."""
@@ -466,11 +482,13 @@ class Recording:
         v = np.empty((n, 10), dtype=np.float64)
         i = 0
         for _, _, m in self.messages([topic]):
+            if i == len(t):  # more messages than the file's count says
+                t, v = _room(t, i + 1), _room(v, i + 1)
             s, o, g, a = m.header.stamp, m.orientation, m.angular_velocity, m.linear_acceleration
             t[i] = s.sec * 1_000_000_000 + s.nanosec
             v[i] = (o.x, o.y, o.z, o.w, g.x, g.y, g.z, a.x, a.y, a.z)
             i += 1
-        t, v = t[:i], v[:i]
+        t, v = _trimmed(t, i), v[:i]
         return ImuSeries(t, v[:, 0:4].copy(), v[:, 4:7].copy(), v[:, 7:10].copy())
 
     def read_heel_pressure(self) -> tuple[np.ndarray, np.ndarray]:
@@ -488,10 +506,12 @@ class Recording:
         v = np.empty(n, dtype=np.float64)
         i = 0
         for _, log_ns, m in self.messages([topic]):
+            if i == len(t):  # more messages than the file's count says
+                t, v = _room(t, i + 1), _room(v, i + 1)
             t[i] = log_ns
             v[i] = m.data
             i += 1
-        return t[:i], v[:i]
+        return _trimmed(t, i), _trimmed(v, i)
 
     def read_truth(self, kinds: Collection[str] | None = None) -> TruthSeries:
         """Ground truth of a simulator recording; fields are None for absent topics.
@@ -503,7 +523,8 @@ class Recording:
             default all. The others stay None (the IMU's pose alone is 8 MB per 10 minutes).
 
         The values go straight into arrays sized from the topics' message counts (no
-        per-message Python objects kept), so reading holds about what it returns.
+        per-message Python objects kept), so reading holds about what it returns; a count
+        that is wrong in the file costs a regrowth or a trim, never a message.
         """
         out: dict[str, Any] = {}
         present = {
@@ -527,8 +548,10 @@ class Recording:
         for topic, log_ns, m in self.messages(list(present.values())):
             k = key_of[topic]
             i = count[k]
-            if i >= n[k]:  # more messages than the index counted: cannot happen, but be safe
-                continue
+            if i == len(stamps[k]):  # more messages than the file's count says
+                stamps[k] = _room(stamps[k], i + 1)
+                if k in vals:
+                    vals[k] = _room(vals[k], i + 1)
             count[k] = i + 1
             if k in ("camera_pose", "imu_pose"):
                 p, q = m.pose.position, m.pose.orientation
@@ -545,11 +568,11 @@ class Recording:
         from scipy.spatial.transform import Rotation
 
         for k in present:
-            t = stamps[k][: count[k]]
+            t = _trimmed(stamps[k], count[k])
             if k == "heel_strike":
                 out["heel_strike_ns"] = t
                 continue
-            v = vals[k][: count[k]]
+            v = _trimmed(vals[k], count[k])
             if k in ("camera_pose", "imu_pose"):
                 T = np.tile(np.eye(4), (len(v), 1, 1))
                 if len(v):
