@@ -98,6 +98,7 @@ def register(app: typer.Typer) -> None:
 
         from vdga._errors import RecordingError
         from vdga.calib import CalibrationConfig, calibrate_mount, detect_sequence, write_report
+        from vdga.cli._paths import atomic_output, check_output
         from vdga.io import (
             open_recording,
             parse_topic_overrides,
@@ -107,6 +108,7 @@ def register(app: typer.Typer) -> None:
         )
         from vdga.records import StreamKind
 
+        check_output(out, rec, target, mount, what="mount calibration YAML")
         tgt = read_target(target)
         prior = None
         camera = None
@@ -157,7 +159,8 @@ def register(app: typer.Typer) -> None:
             from dataclasses import replace
 
             mount_out = replace(mount_out, rostopic=m_in.rostopic)
-        write_mount(out, mount_out)
+        with atomic_output(out) as tmp:
+            write_mount(tmp, mount_out)
         summary = res.summary()
         summary["mount_path"] = str(out)
         if report is not None:
@@ -202,10 +205,12 @@ def _register_accel(app: typer.Typer) -> None:
         """
         from vdga._errors import RecordingError
         from vdga.calib import AccelBiasCalibrator
+        from vdga.cli._paths import check_output
         from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
         from vdga.io._topics import MSGTYPES
         from vdga.records import StreamKind
 
+        check_output(out, rec, what="accelerometer-bias YAML")
         tm = parse_topic_overrides([f"imu={imu_topic}"] if imu_topic else [])
         with open_recording(rec, tm) as r:
             topic = r.topic_map.imu

@@ -329,9 +329,13 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga gait fit walk1.bag walk2.bag --features imu+ground --fsr-threshold auto -o phase.json
         """
+        from vdga.cli._paths import atomic_output, check_output
         from vdga.gait import FeatureSpec, fit_phase_model, save_model
+        from vdga.io import sidecar_mount_path
 
         _check_recs(recs)
+        sidecars = [sidecar_mount_path(r) for r in recs] if mount is None else []
+        check_output(out, *recs, mount, *sidecars, *ground_csv, what="phase model JSON")
         cfg = _gait_config(fsr_threshold)
         feats, reg, tracker = estimator_for(estimator, features)
         spec = FeatureSpec.parse(feats)
@@ -340,7 +344,8 @@ def register(app: typer.Typer) -> None:
         walks = _load_all(recs, mount, mode, ground_csv, show)
         model = fit_phase_model(walks, features=feats, regressor=reg, config=cfg, tracker=tracker)
         model.meta["estimator"] = estimator
-        save_model(out, model)
+        with atomic_output(out) as tmp:
+            save_model(tmp, model)
         summary = {
             "model": str(out),
             "features": model.features.name,

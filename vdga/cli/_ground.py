@@ -116,6 +116,7 @@ def register(app: typer.Typer) -> None:
         """
         import dataclasses
 
+        from vdga.cli._paths import atomic_output, check_output
         from vdga.ground import GroundConfig
         from vdga.io import (
             find_sidecar_mount,
@@ -126,10 +127,10 @@ def register(app: typer.Typer) -> None:
         )
         from vdga.pipeline import ground_table
 
-        bias = read_accel_bias(accel_bias)[0] if accel_bias is not None else None
-
         if mount is None:
             mount = find_sidecar_mount(rec)
+        check_output(out, rec, mount, accel_bias, what="ground CSV")
+        bias = read_accel_bias(accel_bias)[0] if accel_bias is not None else None
         m = read_mount(mount) if mount is not None else None
         cfg = GroundConfig.dissertation() if dissertation else GroundConfig()
         if crop_m is not None:
@@ -149,7 +150,8 @@ def register(app: typer.Typer) -> None:
             )  # fmt: skip
         if show:
             sys.stderr.write("\r\033[K")
-        write_ground_csv(out, table)
+        with atomic_output(out) as tmp:
+            write_ground_csv(tmp, table)
         summary = {"recording": str(rec), "out": str(out), "mount": str(mount) if mount else None,
                    **summarize(table)}  # fmt: skip
         if json_out:

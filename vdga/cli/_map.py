@@ -170,8 +170,15 @@ def register(app: typer.Typer) -> None:
 
         if out.suffix.lower() != ".ply":
             raise InputError(f"--out must end in .ply, got {out}")
+        from vdga.cli._paths import atomic_output, check_output
+
         if mount is None:
             mount = find_sidecar_mount(rec)
+        check_output(out, rec, mount, what="ground map PLY")
+        if trajectory is not None:
+            check_output(trajectory, rec, mount, option="--trajectory", what="trajectory CSV")
+            if trajectory.resolve() == out.resolve():
+                raise InputError(f"--trajectory {trajectory} is also --out: give two files")
         m = read_mount(mount) if mount is not None else None
         show = sys.stderr.isatty() and not json_out
 
@@ -185,9 +192,11 @@ def register(app: typer.Typer) -> None:
             odo, info = map_recording(r, m, random_state=seed, progress=progress)
         if show:
             sys.stderr.write("\r\033[K")
-        write_ply(out, odo.ground_map_)
+        with atomic_output(out) as tmp:
+            write_ply(tmp, odo.ground_map_)
         if trajectory is not None:
-            write_trajectory_csv(trajectory, odo.stamp_ns_, odo.T_world_cam_)
+            with atomic_output(trajectory) as tmp:
+                write_trajectory_csv(tmp, odo.stamp_ns_, odo.T_world_cam_)
         p = odo.T_world_cam_[:, :3, 3]
         summary = {
             "recording": str(rec), "out": str(out),

@@ -45,12 +45,10 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga simulate calibration -o calib.bag --duration 30 --weak-axis z
         """
+        from vdga.cli._paths import check_output
         from vdga.sim._calibration import CalibrationSimConfig, simulate_calibration
 
-        if out.exists():
-            from vdga._errors import InputError
-
-            raise InputError(f"{out} exists; choose a new output path")
+        check_output(out, what="recording", exist_ok=False)
         cfg = CalibrationSimConfig(
             duration_s=duration,
             seed=seed,

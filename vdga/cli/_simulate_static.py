@@ -57,14 +57,14 @@ def register(app: typer.Typer) -> None:
         Example: vdga simulate static static.bag --poses 12 --accel-bias 0.04,-0.03,0.02
         """
         from vdga._errors import InputError
+        from vdga.cli._paths import check_output
         from vdga.sim import ImuSimConfig, StaticPosesConfig, simulate_static_poses
 
         if (out_arg is None) == (out is None):
             raise InputError("give the output recording once: vdga simulate static OUT.bag")
         path = out_arg if out_arg is not None else out
         assert path is not None
-        if path.exists():
-            raise InputError(f"{path} exists; choose a new output path")
+        check_output(path, what="recording", option="output", exist_ok=False)
         bias = parse_vector3(accel_bias, "--accel-bias") if accel_bias is not None else None
         cfg = StaticPosesConfig(
             n_poses=poses, seed=seed, hold_s=hold, imu=ImuSimConfig(accel_bias_m_s2=bias)

@@ -65,7 +65,7 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga simulate walk -o walk.bag --terrain ramp:6 --duration 30 --seed 2
         """
-        from vdga._errors import InputError
+        from vdga.cli._paths import check_output
         from vdga.sim import WalkConfig, simulate_walk
 
         cfg = WalkConfig.from_yaml(config) if config is not None else WalkConfig()
@@ -96,8 +96,7 @@ def register(app: typer.Typer) -> None:
 
             typer.echo(yaml.safe_dump({"walk": cfg.to_dict()}, sort_keys=False).rstrip())
             return
-        if out.exists():
-            raise InputError(f"{out} exists; choose a new output path")
+        check_output(out, config, what="recording", exist_ok=False)
         show = sys.stderr.isatty() and not json_out
 
         def progress(done: int, total: int) -> None:

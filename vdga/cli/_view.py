@@ -165,6 +165,12 @@ def register(app: typer.Typer) -> None:
         if rec.suffix == ".rrd":
             _show_rrd(rec, json_out)
             return
+        if save is not None:
+            from vdga.cli._paths import check_output
+            from vdga.io import sidecar_mount_path
+
+            side = sidecar_mount_path(rec) if mount is None else None
+            check_output(save, rec, mount, side, option="--save", what="Rerun recording (.rrd)")
         show = sys.stderr.isatty() and not json_out
         with BagSource(rec, mount=mount, preload_series=True) as source:
             stream, setup = _open_stream(save, serve, connect, source.name,
@@ -222,6 +228,12 @@ def register(app: typer.Typer) -> None:
         from vdga.viz import RerunVisualizer
         from vdga.viz._live import parse_source, run_stream
 
+        if save is not None:
+            from vdga.cli._paths import check_output
+
+            kind, _, arg = source.partition(":")
+            played = Path(arg) if kind == "bag" and arg else None
+            check_output(save, played, mount, option="--save", what="Rerun recording (.rrd)")
         kw = {"mount": mount, "duration_s": duration}
         if mount is not None:
             from vdga.io import read_mount

@@ -15,6 +15,8 @@ Read with ``yaml.safe_load`` only.
 
 from __future__ import annotations
 
+import os
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -88,6 +90,11 @@ def write_accel_bias(
         1-sigma uncertainty, m/s^2.
     source : str, optional
         How it was obtained (free text).
+
+    Notes
+    -----
+    Written through a temporary file in the same folder and :func:`os.replace`: a reader
+    never sees half a file, and a failed write leaves an older file as it was.
     """
     import yaml
 
@@ -106,4 +113,10 @@ def write_accel_bias(
         "Written by vdga.\n"
     )
     text = yaml.safe_dump(data, default_flow_style=None, sort_keys=False, width=200)
-    Path(path).write_text(head + text, encoding="utf-8")
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        tmp.write_text(head + text, encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
