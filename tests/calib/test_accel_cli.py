@@ -84,3 +84,25 @@ def test_help_has_examples(capsys):
     for cmd in (["calibrate-accel", "--help"], ["simulate", "static", "--help"]):
         code, stdout, _ = _run(cmd, capsys)
         assert code == 0 and "Example: vdga" in stdout
+
+
+@pytest.mark.parametrize(("bias_x", "ok"), [(1.5, True), (5.0, False)])
+def test_a_bias_the_reader_refuses_is_not_written(bias_x, ok, tmp_path, capsys):
+    """5 m/s^2 is a unit or recording mistake: one line naming the recording and the bias
+    found, no file (read_accel_bias would refuse it); 1.5 m/s^2 is written and reads back."""
+    bag = tmp_path / "static.bag"
+    code, _, err = _run(
+        ["simulate", "static", bag, "--seed", "2", "--accel-bias", f"{bias_x},0,0"], capsys
+    )
+    assert code == 0, err
+    out = tmp_path / "b.yaml"
+    code, _, err = _run(["calibrate-accel", bag, "-o", out], capsys)
+    if ok:
+        assert code == 0, err
+        bias, _ = read_accel_bias(out)
+        assert abs(bias[0] - bias_x) < 0.01
+        return
+    assert code == 1 and err.count("\n") == 1 and "Traceback" not in err
+    assert str(bag) in err and "accelerometer bias found [+5.00" in err
+    assert "not mg or g" in err and "resting in several poses" in err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["static.bag"]

@@ -203,10 +203,13 @@ def _register_accel(app: typer.Typer) -> None:
 
         Example: vdga simulate static static.bag && vdga calibrate-accel static.bag -o accel_bias.yaml
         """
-        from vdga._errors import RecordingError
+        import numpy as np
+
+        from vdga._errors import CalibrationError, RecordingError
         from vdga.calib import AccelBiasCalibrator
         from vdga.cli._paths import check_output
         from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
+        from vdga.io._imu_bias import MAX_ACCEL_BIAS_M_S2
         from vdga.io._topics import MSGTYPES
         from vdga.records import StreamKind
 
@@ -225,6 +228,15 @@ def _register_accel(app: typer.Typer) -> None:
         cal = AccelBiasCalibrator(
             still_gyro_rad_s=still_gyro, min_still_s=min_still, estimate_scale=estimate_scale
         ).fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
+        if np.max(np.abs(cal.accel_bias_m_s2_)) > MAX_ACCEL_BIAS_M_S2:
+            # A file the reader refuses is worse than none: say why here and write nothing.
+            found = ", ".join(f"{v:+.3f}" for v in cal.accel_bias_m_s2_)
+            raise CalibrationError(
+                f"{rec}: accelerometer bias found [{found}] m/s^2 exceeds the "
+                f"{MAX_ACCEL_BIAS_M_S2:g} m/s^2 of a MEMS offset: is the IMU's specific force "
+                "in m/s^2 (not mg or g), and is this a recording of the unit resting in "
+                f"several poses? {out} not written"
+            )
         source = f"vdga calibrate-accel: {cal.n_poses_} static poses of {rec.name}"
         if cal.scale_ is not None:
             source += f" (scale also fitted: {', '.join(f'{v:.5f}' for v in cal.scale_)})"

@@ -24,10 +24,11 @@ import numpy as np
 from vdga._errors import ConfigError
 from vdga.io._kalibr import _load, _numbers
 
-__all__ = ["read_accel_bias", "write_accel_bias"]
+__all__ = ["MAX_ACCEL_BIAS_M_S2", "read_accel_bias", "write_accel_bias"]
 
-#: A bias this large (m/s^2) is a wrong unit (mg, g) or a wrong file, not a MEMS offset.
-_MAX_BIAS_M_S2 = 2.0
+#: A bias this large (m/s^2) is a wrong unit (mg, g) or a wrong file, not a MEMS offset. The
+#: reader and the writer share it, so a file vdga writes is always one it reads back.
+MAX_ACCEL_BIAS_M_S2 = 2.0
 
 
 def read_accel_bias(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -57,9 +58,9 @@ def read_accel_bias(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
             f"{path}: missing key 'accelerometer_bias_m_s2' (3 numbers, m/s^2, IMU frame S)"
         )
     bias = np.array(_numbers(path, "accelerometer_bias_m_s2", data["accelerometer_bias_m_s2"], 3))
-    if np.max(np.abs(bias)) > _MAX_BIAS_M_S2:
+    if np.max(np.abs(bias)) > MAX_ACCEL_BIAS_M_S2:
         raise ConfigError(
-            f"{path}: accelerometer_bias_m_s2 = {bias.tolist()} exceeds {_MAX_BIAS_M_S2} m/s^2; "
+            f"{path}: accelerometer_bias_m_s2 = {bias.tolist()} exceeds {MAX_ACCEL_BIAS_M_S2} m/s^2; "
             "the file must hold m/s^2 (not mg or g)"
         )
     sigma = None
@@ -91,6 +92,13 @@ def write_accel_bias(
     source : str, optional
         How it was obtained (free text).
 
+    Raises
+    ------
+    ConfigError
+        Naming the file: the bias is not 3 finite numbers or exceeds
+        :data:`MAX_ACCEL_BIAS_M_S2` (what :func:`read_accel_bias` would refuse); nothing is
+        written then.
+
     Notes
     -----
     Written through a temporary file in the same folder and :func:`os.replace`: a reader
@@ -101,6 +109,12 @@ def write_accel_bias(
     b = np.asarray(bias_m_s2, dtype=float).reshape(-1)
     if b.shape != (3,) or not np.all(np.isfinite(b)):
         raise ConfigError(f"{path}: the bias must be 3 finite numbers, got {bias_m_s2!r}")
+    if np.max(np.abs(b)) > MAX_ACCEL_BIAS_M_S2:
+        raise ConfigError(
+            f"{path}: bias {[round(float(v), 4) for v in b]} m/s^2 exceeds "
+            f"{MAX_ACCEL_BIAS_M_S2} m/s^2 (read_accel_bias would refuse it); the bias must be "
+            "in m/s^2, not mg or g"
+        )
     data: dict = {"accelerometer_bias_m_s2": [float(v) for v in b]}
     if sigma_m_s2 is not None:
         data["accelerometer_bias_sigma_m_s2"] = [
