@@ -81,3 +81,37 @@ def test_read_truth_selected_fields(sim_walk_level):
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
         assert a[1].dtype == b[1].dtype
+
+
+def _all_read(path):
+    with open_recording(path) as rec:
+        reader = type(rec._reader.readers[0])
+        topics = {t: c for t, (_, c) in rec.topics.items()}
+        msgs = [(t, ns, m.data) for t, ns, m in rec.messages(["/a", "/b", "/c", "/empty"])]
+        window = (rec.start_ns, rec.end_ns, rec.message_count)
+    return reader, topics, msgs, window
+
+
+@pytest.mark.parametrize("version", [(0, 10), (0, 12), (1, 0), ()])
+def test_another_rosbags_version_falls_back_to_the_stock_reader(bag, monkeypatch, version):
+    """Outside the tested rosbags series the compact index is not used, and rosbags' own
+    reader gives the same counts and messages in the same order."""
+    from vdga.io import _rosbag1
+
+    compact = _all_read(bag)
+    assert compact[0] is CompactReader1
+    monkeypatch.setattr(_rosbag1, "_rosbags_version", lambda: version)
+    assert not _rosbag1.compact_index_supported()
+    stock = _all_read(bag)
+    assert stock[0] is Reader
+    assert len(compact[2]) == 3000
+    assert stock[1:] == compact[1:]
+
+
+def test_the_installed_rosbags_is_the_tested_series():
+    """pyproject pins rosbags to the series the compact index copies; a mismatch here means
+    the pin and TESTED_ROSBAGS disagree (and every ROS1 read silently takes the fallback)."""
+    from vdga.io import _rosbag1
+
+    assert _rosbag1._rosbags_version() == _rosbag1.TESTED_ROSBAGS
+    assert _rosbag1.compact_index_supported()

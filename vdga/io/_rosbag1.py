@@ -7,10 +7,17 @@ the same index records into arrays (stamp, chunk number, offset) and merges the 
 connections by a stable sort on the stamps, which yields the messages in exactly the order
 of rosbags' ``heapq.merge`` over its per-connection sorted lists (ties: connection order,
 then file order). Everything else (header parsing, chunks, errors) is rosbags' own code.
+
+It copies internals of rosbags' reader (instance attributes such as
+``index_data_header_offsets``, ``current_chunk`` and ``chunks``, the field order of its
+``Connection`` tuple), so it is used only with the rosbags series it was checked against
+(:data:`TESTED_ROSBAGS`); with any other version :func:`compact_index_supported` says no and
+recordings are read by rosbags' own reader (same messages, a larger index).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Collection, Generator
 from io import BytesIO
@@ -26,12 +33,35 @@ _ENTRY_BLOCK = 4096
 _IDX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
 
 
+#: The rosbags (major, minor) series whose reader internals this module copies.
+TESTED_ROSBAGS = (0, 11)
+
+
+@functools.cache
+def _rosbags_version() -> tuple[int, ...]:
+    """The installed rosbags' (major, minor), or () when unknown."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        parts = version("rosbags").split(".")[:2]
+        return tuple(int(p) for p in parts)
+    except (PackageNotFoundError, ValueError):
+        return ()
+
+
 def compact_index_supported() -> bool:
-    """Whether the installed rosbags has the reader internals this subclass relies on."""
+    """Whether the installed rosbags is the tested series and has the reader internals this
+    subclass relies on (the names are checked too, against a reinstall in place)."""
+    if _rosbags_version() != TESTED_ROSBAGS:
+        return False
     names = ("Header", "RecordType", "ReaderError", "Connection", "read_bytes", "read_uint32",
              "deserialize_uint32")  # fmt: skip
-    return all(hasattr(_r1, n) for n in names) and all(
-        hasattr(_r1.Reader, n) for n in ("read_index_data", "read_chunk", "messages", "open")
+    return (
+        all(hasattr(_r1, n) for n in names)
+        and all(
+            hasattr(_r1.Reader, n) for n in ("read_index_data", "read_chunk", "messages", "open")
+        )
+        and getattr(_r1.Connection, "_fields", ())[5:6] == ("msgcount",)
     )
 
 
@@ -43,13 +73,11 @@ class CompactReader1(_r1.Reader):
         self._chunk_no: dict[int, int] = {}
         self._parts: dict[int, list[tuple[np.ndarray, int]]] = {}
         self._idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._chunk_pos = np.zeros(0, np.int64)
 
     def open(self) -> None:
         """rosbags' open, with the index data collected into arrays."""
         self._parts, self._chunk_no = {}, {}
         super().open()  # calls read_index_data per index record; its lists stay empty
-        self._chunk_pos = np.array([c.pos for c in self.chunk_infos], dtype=np.int64)
         idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         for conn in self.connections:
             parts = self._parts.get(conn.id, [])
