@@ -7,6 +7,7 @@ import csv
 import numpy as np
 import pytest
 
+from tests._cli import run_cli
 from vdga.io import write_accel_bias
 
 
@@ -18,7 +19,7 @@ def _world_err_deg(path) -> float:
     return float(np.median(np.degrees(np.arccos(np.clip(n[:, 2], -1.0, 1.0)))))
 
 
-def test_ground_with_the_devices_bias(sim_walk_level, tmp_path):
+def test_ground_with_the_devices_bias(sim_walk_level, tmp_path, capsys):
     from vdga.cli import main
     from vdga.sim import WalkSimulator
 
@@ -30,6 +31,7 @@ def test_ground_with_the_devices_bias(sim_walk_level, tmp_path):
         with pytest.raises(SystemExit) as ex:
             main(["ground", str(path), "-o", str(tmp_path / name), *extra])
         assert ex.value.code in (0, None)
+        assert "not used" not in capsys.readouterr().err  # mount and IMU: the bias is used
         errs.append(_world_err_deg(tmp_path / name))
     assert errs[1] < errs[0], errs
 
@@ -46,3 +48,42 @@ def test_ground_bias_file_missing_key(sim_walk_level, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "bad.yaml" in err and "accelerometer_bias_m_s2" in err
     assert not (tmp_path / "g.csv").exists()
+
+
+def test_bias_without_tilt_correction_is_refused(sim_walk_level, tmp_path, capsys):
+    path, _ = sim_walk_level
+    bias = tmp_path / "bias.yaml"
+    write_accel_bias(bias, [0.04, -0.03, 0.02])
+    before = bias.read_bytes()
+    argv = ["ground", path, "-o", tmp_path / "g.csv", "--no-tilt-correction", "--accel-bias", bias]
+    code, _, err = run_cli(argv, capsys)
+    assert code == 1 and err.count("\n") == 1 and "Traceback" not in err
+    assert f"--accel-bias {bias} needs the tilt correction" in err
+    assert not (tmp_path / "g.csv").exists() and bias.read_bytes() == before
+
+
+def _world_columns_empty(path) -> bool:
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return len(rows) > 0 and all(r["nx"] == "" for r in rows)
+
+
+@pytest.mark.parametrize("case", ["no_mount", "no_imu"])
+def test_unused_bias_is_a_note(case, sim_walk_level, tmp_path, capsys):
+    """Without a mount (no sidecar beside a link to the walk) or without IMU messages (the
+    IMU topic remapped to an absent one) the bias cannot be used: one note, exit 0."""
+    path, _ = sim_walk_level
+    bias = tmp_path / "bias.yaml"
+    write_accel_bias(bias, [0.04, -0.03, 0.02])
+    if case == "no_mount":
+        rec = tmp_path / "alone.bag"
+        rec.symlink_to(path)
+        extra, why = [], "no mount calibration"
+    else:
+        rec, extra, why = path, ["--topic", "imu=/absent_imu"], "no IMU messages on /absent_imu"
+    out = tmp_path / "g.csv"
+    code, stdout, err = run_cli(["ground", rec, "-o", out, "--accel-bias", bias, *extra], capsys)
+    assert code == 0, err
+    assert err.startswith(f"vdga: note: --accel-bias {bias} not used: {why}"), err
+    assert err.count("\n") == 1 and "no world frame" in stdout
+    assert _world_columns_empty(out)

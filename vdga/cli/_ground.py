@@ -116,6 +116,7 @@ def register(app: typer.Typer) -> None:
         """
         import dataclasses
 
+        from vdga._errors import InputError
         from vdga.cli._paths import atomic_output, check_output
         from vdga.ground import GroundConfig
         from vdga.io import (
@@ -127,6 +128,13 @@ def register(app: typer.Typer) -> None:
         )
         from vdga.pipeline import ground_table
 
+        if accel_bias is not None and not tilt_correction:
+            # The bias only enters through the tilt correction: ignoring it silently would
+            # leave the user believing the world columns use it.
+            raise InputError(
+                f"--accel-bias {accel_bias} needs the tilt correction: drop "
+                "--no-tilt-correction or --accel-bias"
+            )
         if mount is None:
             mount = find_sidecar_mount(rec)
         check_output(out, rec, mount, accel_bias, what="ground CSV")
@@ -144,6 +152,15 @@ def register(app: typer.Typer) -> None:
 
         tm = parse_topic_overrides(topic)
         with open_recording(rec, tm) as r:
+            if bias is not None:
+                n_imu = r.topics.get(r.topic_map.imu, ("", 0))[1]
+                why = (
+                    "no mount calibration (no world frame; give --mount)" if m is None
+                    else f"no IMU messages on {r.topic_map.imu}" if n_imu == 0
+                    else None
+                )  # fmt: skip
+                if why is not None:
+                    typer.echo(f"vdga: note: --accel-bias {accel_bias} not used: {why}", err=True)
             table = ground_table(
                 r, m, cfg, random_state=seed, progress=progress,
                 tilt_correction=tilt_correction, accel_bias_m_s2=bias,
