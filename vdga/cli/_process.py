@@ -296,7 +296,22 @@ def register(app: typer.Typer) -> None:
         out.mkdir(parents=True, exist_ok=True)
         bag = out / "hallway_walk.bag"
         mount = out / "hallway_walk.mount.yaml"
-        if not (bag.exists() and mount.exists()):
+        bias = out / "imu_bias.yaml"
+        walk = WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
+        # The cached walk and its device calibration are reused only for the same walk
+        # parameters: demo.json holds the WalkConfig they were simulated from (compared as
+        # text: a NaN field would never compare equal as a number).
+        stamp = out / "demo.json"
+        key = json.dumps({"walk": walk.to_dict()}, sort_keys=True)
+        try:
+            same = stamp.read_text(encoding="utf-8").strip() == key
+        except OSError:
+            same = False
+        if not (same and bag.exists() and mount.exists()):
+            # Forget the old walk first: an interrupted run leaves no stamp (or no bias) that
+            # the next run could pair with another walk.
+            stamp.unlink(missing_ok=True)
+            bias.unlink(missing_ok=True)
             typer.echo(f"demo: simulating {duration_s:g} s of hallway walking -> {bag}", err=True)
             # Simulate under a temporary name: an interrupted demo never leaves a half bag
             # that the next run would take as the recording.
@@ -304,15 +319,13 @@ def register(app: typer.Typer) -> None:
             tmp_mount = out / ".partial_hallway_walk.mount.yaml"
             for p in (tmp, tmp_mount):
                 p.unlink(missing_ok=True)
-            simulate_walk(
-                tmp, config=WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
-            )
+            simulate_walk(tmp, config=walk)
             os.replace(tmp_mount, mount)
             os.replace(tmp, bag)
-        bias = out / "imu_bias.yaml"
+            stamp_tmp = out / ".partial_demo.json"
+            stamp_tmp.write_text(key + "\n", encoding="utf-8")
+            os.replace(stamp_tmp, stamp)
         if not bias.exists():
-            _demo_accel_calibration(
-                out, bias, WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
-            )
+            _demo_accel_calibration(out, bias, walk)
         cfg = _config(None, [], None, no_rrd, bias)
         _single(bag, out / "results", mount, cfg, None, as_json, force=False)
