@@ -33,3 +33,16 @@ def test_over_the_limit_is_refused_by_both(tmp_path, b):
     p.write_text(f"accelerometer_bias_m_s2: {list(b)}\n")
     with pytest.raises(ConfigError, match=r"exceeds 2\.0 m/s\^2"):
         read_accel_bias(p)
+
+
+def test_not_a_mapping_message_is_grammatical(tmp_path):
+    from vdga.io import read_mount, read_target
+
+    p = tmp_path / "list.yaml"
+    p.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match=r"list\.yaml: an accelerometer-bias file must be a YAML"):
+        read_accel_bias(p)
+    with pytest.raises(ConfigError, match=r"list\.yaml: a mount calibration file must be a YAML"):
+        read_mount(p)
+    with pytest.raises(ConfigError, match=r"list\.yaml: a target file must be a YAML mapping"):
+        read_target(p)

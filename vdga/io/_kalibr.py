@@ -33,8 +33,9 @@ def _load(path: Path, what: str) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
     if not isinstance(data, dict):
+        article = "an" if what[:1].lower() in "aeiou" else "a"
         raise ConfigError(
-            f"{path}: a {what} file must be a YAML mapping, got {type(data).__name__}"
+            f"{path}: {article} {what} file must be a YAML mapping, got {type(data).__name__}"
         )
     return data
 
