@@ -17,7 +17,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     assert ex.value.code in (0, None)
     captured = capsys.readouterr()
     s = json.loads(captured.out)
-    for name in ("hallway_walk.bag", "static_poses.bag", "imu_bias.yaml"):
+    for name in ("hallway_walk.bag", "static_poses.bag", "accel_bias.yaml"):
         assert (out / name).exists(), name
     assert (out / "results" / "ground.csv").exists() and (out / "results" / "gait.csv").exists()
     assert "vdga calibrate-accel" in captured.err
@@ -28,7 +28,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     true_b = WalkSimulator(
         WalkConfig(terrain="hallway", duration_s=6.0, seed=1)
     ).imu_model.accel_bias
-    bias, sigma = read_accel_bias(out / "imu_bias.yaml")
+    bias, sigma = read_accel_bias(out / "accel_bias.yaml")
     assert np.max(np.abs(bias - true_b)) < 0.01 and sigma is not None
     assert s["tilt_correction"]["accel_bias_source"] == "given"
     np.testing.assert_allclose(s["tilt_correction"]["accel_bias_m_s2"], bias)
@@ -59,11 +59,11 @@ def test_demo_recalibrates_for_another_walk(tmp_path, capsys):
 
     out = tmp_path / "demo"
     _demo(out, 1, capsys)
-    b1, _ = read_accel_bias(out / "imu_bias.yaml")
+    b1, _ = read_accel_bias(out / "accel_bias.yaml")
     assert np.max(np.abs(b1 - _true_bias(1))) < 0.01
     s2, err = _demo(out, 2, capsys)
     assert "simulating 6 s of hallway walking" in err and "accelerometer calibration" in err
-    b2, _ = read_accel_bias(out / "imu_bias.yaml")
+    b2, _ = read_accel_bias(out / "accel_bias.yaml")
     assert np.max(np.abs(b2 - _true_bias(2))) < 0.01
     assert np.max(np.abs(_true_bias(2) - _true_bias(1))) > 0.03  # the devices differ
     np.testing.assert_allclose(s2["tilt_correction"]["accel_bias_m_s2"], b2)

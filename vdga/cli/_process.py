@@ -296,7 +296,7 @@ def register(app: typer.Typer) -> None:
         out.mkdir(parents=True, exist_ok=True)
         bag = out / "hallway_walk.bag"
         mount = out / "hallway_walk.mount.yaml"
-        bias = out / "imu_bias.yaml"
+        bias = out / "accel_bias.yaml"
         walk = WalkConfig(terrain="hallway", duration_s=duration_s, seed=seed)
         # The cached walk and its device calibration are reused only for the same walk
         # parameters: demo.json holds the WalkConfig they were simulated from (compared as
