@@ -36,6 +36,7 @@ __all__ = [
     "GAIT_COLUMNS",
     "GRAVITY_M_S2",
     "GROUND_COLUMNS",
+    "MAX_ACCEL_BIAS_M_S2",
     "NS_PER_S",
     "R_C_THESISCAM",
     "FrameStatus",
@@ -45,6 +46,10 @@ __all__ = [
 
 NS_PER_S = 1_000_000_000
 GRAVITY_M_S2 = 9.80665
+
+#: Largest accelerometer bias (any axis, m/s^2) vdga accepts: beyond it the number is a unit
+#: mistake (mg, g) or a wrong recording, not a MEMS offset. Files, config and estimators share it.
+MAX_ACCEL_BIAS_M_S2 = 2.0
 
 #: Rotation from the dissertation's camera axes (x up, y right, z forward) to the ROS optical
 #: frame C (x right, y down, z forward): x_C = y_thesis, y_C = -x_thesis, z_C = z_thesis.

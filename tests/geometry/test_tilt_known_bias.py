@@ -69,7 +69,7 @@ def test_simulated_straight_walk_with_the_devices_bias():
     b_true = sim.imu_model.accel_bias
     assert abs(b_true[1]) > 0.05  # the case this test is about
     est0 = TiltBiasCorrector().fit(t, q, a)
-    est1 = TiltBiasCorrector(accel_bias_m_s2=b_true + [0.01, 0.0, -0.005]).fit(t, q, a)
+    est1 = TiltBiasCorrector(accel_bias_m_s2=b_true + np.array([0.01, 0.0, -0.005])).fit(t, q, a)
     e0 = np.median(inclination_err_deg(est0.correct(t, q), R_true)[INNER])
     e1 = np.median(inclination_err_deg(est1.correct(t, q), R_true)[INNER])
     assert e1 < 0.5 and e1 < 0.7 * e0, (e0, e1)

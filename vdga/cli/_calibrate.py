@@ -208,8 +208,8 @@ def _register_accel(app: typer.Typer) -> None:
         from vdga._errors import CalibrationError, RecordingError
         from vdga.calib import AccelBiasCalibrator
         from vdga.cli._paths import check_output
+        from vdga.conventions import MAX_ACCEL_BIAS_M_S2
         from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
-        from vdga.io._imu_bias import MAX_ACCEL_BIAS_M_S2
         from vdga.io._topics import MSGTYPES
         from vdga.records import StreamKind
 

@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from vdga._errors import InputError
 from vdga.base import Estimator, check_is_fitted
-from vdga.conventions import GRAVITY_M_S2, NS_PER_S
+from vdga.conventions import GRAVITY_M_S2, MAX_ACCEL_BIAS_M_S2, NS_PER_S
 
 __all__ = ["TiltBiasCorrector"]
 
@@ -357,9 +357,9 @@ class TiltBiasCorrector(Estimator):
             b = np.asarray(self.accel_bias_m_s2, dtype=float).reshape(-1)
         except (TypeError, ValueError):
             b = np.full(1, np.nan)
-        if b.shape != (3,) or not np.all(np.isfinite(b)) or np.max(np.abs(b)) > 2.0:
+        if b.shape != (3,) or not np.all(np.isfinite(b)) or np.max(np.abs(b)) > MAX_ACCEL_BIAS_M_S2:
             raise InputError(
-                f"accel_bias_m_s2 must be 3 finite numbers in m/s^2 (|b| <= 2), "
+                f"accel_bias_m_s2 must be 3 finite numbers in m/s^2 (|b| <= {MAX_ACCEL_BIAS_M_S2:g}), "
                 f"got {self.accel_bias_m_s2!r}"
             )
         return b

@@ -4,6 +4,7 @@ Readers stream typed, time-ordered records (:mod:`vdga.records`) with constant m
 writer writes the same topics (and the simulator's ground truth).
 """
 
+from vdga.io._imu_bias import read_accel_bias, write_accel_bias
 from vdga.io._kalibr import (
     find_sidecar_mount,
     read_mount,
@@ -12,7 +13,6 @@ from vdga.io._kalibr import (
     write_mount,
     write_target,
 )
-from vdga.io._imu_bias import read_accel_bias, write_accel_bias
 from vdga.io._reader import Recording, open_recording, sniff_format
 from vdga.io._series import ImuSeries, StampedArray, TruthSeries
 from vdga.io._topics import TRUTH_TOPICS, load_topic_map, parse_topic_overrides

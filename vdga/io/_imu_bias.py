@@ -22,13 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from vdga._errors import ConfigError
+from vdga.conventions import MAX_ACCEL_BIAS_M_S2
 from vdga.io._kalibr import _load, _numbers
 
 __all__ = ["MAX_ACCEL_BIAS_M_S2", "read_accel_bias", "write_accel_bias"]
-
-#: A bias this large (m/s^2) is a wrong unit (mg, g) or a wrong file, not a MEMS offset. The
-#: reader and the writer share it, so a file vdga writes is always one it reads back.
-MAX_ACCEL_BIAS_M_S2 = 2.0
 
 
 def read_accel_bias(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -66,7 +63,9 @@ def read_accel_bias(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     sigma = None
     if data.get("accelerometer_bias_sigma_m_s2") is not None:
         sigma = np.array(
-            _numbers(path, "accelerometer_bias_sigma_m_s2", data["accelerometer_bias_sigma_m_s2"], 3)
+            _numbers(
+                path, "accelerometer_bias_sigma_m_s2", data["accelerometer_bias_sigma_m_s2"], 3
+            )
         )
         if np.any(sigma < 0):
             raise ConfigError(f"{path}: accelerometer_bias_sigma_m_s2 must be >= 0")

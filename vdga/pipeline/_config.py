@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vdga._errors import ConfigError
+from vdga.conventions import MAX_ACCEL_BIAS_M_S2
 
 __all__ = ["PipelineConfig"]
 
@@ -96,9 +97,9 @@ class PipelineConfig:
             )
         if self.accel_bias_m_s2 is not None:
             b = self.accel_bias_m_s2
-            if len(b) != 3 or not all(abs(float(v)) <= 2.0 for v in b):
+            if len(b) != 3 or not all(abs(float(v)) <= MAX_ACCEL_BIAS_M_S2 for v in b):
                 raise ConfigError(
-                    f"accel_bias_m_s2 must be 3 numbers in m/s^2 (|b| <= 2), got {b!r}"
+                    f"accel_bias_m_s2 must be 3 numbers in m/s^2 (|b| <= {MAX_ACCEL_BIAS_M_S2:g}), got {b!r}"
                 )
         if not self.gap_factor > 1.0:
             raise ConfigError(f"gap_factor must be > 1, got {self.gap_factor}")
