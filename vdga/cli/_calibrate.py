@@ -45,6 +45,61 @@ def _print_summary(s: dict, out: Path) -> None:
     echo(f"wrote {out}")
 
 
+def calibrate_accel_file(
+    rec: Path,
+    out: Path,
+    *,
+    imu_topic: str | None = None,
+    still_gyro_rad_s: float = 0.05,
+    min_still_s: float = 1.0,
+    estimate_scale: bool = False,
+    source_prefix: str = "vdga calibrate-accel",
+):
+    """``vdga calibrate-accel``'s work: read the recording's IMU, fit
+    :class:`vdga.calib.AccelBiasCalibrator`, refuse a bias no MEMS offset reaches, write the
+    bias file (:func:`vdga.io.write_accel_bias`). Returns the fitted calibrator and the number
+    of IMU samples. Raises one-line :class:`vdga.VdgaError` subclasses on bad input."""
+    import numpy as np
+
+    from vdga._errors import CalibrationError, RecordingError
+    from vdga.calib import AccelBiasCalibrator
+    from vdga.conventions import MAX_ACCEL_BIAS_M_S2
+    from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
+    from vdga.io._topics import MSGTYPES
+    from vdga.records import StreamKind
+
+    tm = parse_topic_overrides([f"imu={imu_topic}"] if imu_topic else [])
+    with open_recording(rec, tm) as r:
+        topic = r.topic_map.imu
+        if r.topics.get(topic, ("",))[0] != MSGTYPES[StreamKind.IMU]:
+            imus = [t for t, (m, _) in r.topics.items() if m == MSGTYPES[StreamKind.IMU]]
+            hint = f"; IMU topics present: {', '.join(sorted(imus))}" if imus else ""
+            raise RecordingError(
+                rec, f"no IMU topic {topic} (sensor_msgs/Imu){hint}; choose with --imu-topic",
+                topic=topic,
+            )  # fmt: skip
+        imu = r.read_imu()
+    cal = AccelBiasCalibrator(
+        still_gyro_rad_s=still_gyro_rad_s, min_still_s=min_still_s, estimate_scale=estimate_scale
+    ).fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
+    if np.max(np.abs(cal.accel_bias_m_s2_)) > MAX_ACCEL_BIAS_M_S2:
+        # A file the reader refuses is worse than none: say why here and write nothing.
+        found = ", ".join(f"{v:+.3f}" for v in cal.accel_bias_m_s2_)
+        raise CalibrationError(
+            f"{rec}: accelerometer bias found [{found}] m/s^2 exceeds the "
+            f"{MAX_ACCEL_BIAS_M_S2:g} m/s^2 of a MEMS offset: is the IMU's specific force "
+            "in m/s^2 (not mg or g), and is this a recording of the unit resting in "
+            f"several poses? {out} not written"
+        )
+    source = f"{source_prefix}: {cal.n_poses_} static poses of {Path(rec).name}"
+    if cal.scale_ is not None:
+        source += f" (scale also fitted: {', '.join(f'{v:.5f}' for v in cal.scale_)})"
+    write_accel_bias(
+        out, cal.accel_bias_m_s2_, sigma_m_s2=cal.accel_bias_sigma_m_s2_, source=source
+    )
+    return cal, len(imu)
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the `vdga` app."""
     _register_accel(app)
@@ -203,46 +258,13 @@ def _register_accel(app: typer.Typer) -> None:
 
         Example: vdga simulate static static.bag && vdga calibrate-accel static.bag -o accel_bias.yaml
         """
-        import numpy as np
-
-        from vdga._errors import CalibrationError, RecordingError
-        from vdga.calib import AccelBiasCalibrator
         from vdga.cli._paths import check_output
-        from vdga.conventions import MAX_ACCEL_BIAS_M_S2
-        from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
-        from vdga.io._topics import MSGTYPES
-        from vdga.records import StreamKind
 
         check_output(out, rec, what="accelerometer-bias YAML")
-        tm = parse_topic_overrides([f"imu={imu_topic}"] if imu_topic else [])
-        with open_recording(rec, tm) as r:
-            topic = r.topic_map.imu
-            if r.topics.get(topic, ("",))[0] != MSGTYPES[StreamKind.IMU]:
-                imus = [t for t, (m, _) in r.topics.items() if m == MSGTYPES[StreamKind.IMU]]
-                hint = f"; IMU topics present: {', '.join(sorted(imus))}" if imus else ""
-                raise RecordingError(
-                    rec, f"no IMU topic {topic} (sensor_msgs/Imu){hint}; choose with --imu-topic",
-                    topic=topic,
-                )  # fmt: skip
-            imu = r.read_imu()
-        cal = AccelBiasCalibrator(
-            still_gyro_rad_s=still_gyro, min_still_s=min_still, estimate_scale=estimate_scale
-        ).fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
-        if np.max(np.abs(cal.accel_bias_m_s2_)) > MAX_ACCEL_BIAS_M_S2:
-            # A file the reader refuses is worse than none: say why here and write nothing.
-            found = ", ".join(f"{v:+.3f}" for v in cal.accel_bias_m_s2_)
-            raise CalibrationError(
-                f"{rec}: accelerometer bias found [{found}] m/s^2 exceeds the "
-                f"{MAX_ACCEL_BIAS_M_S2:g} m/s^2 of a MEMS offset: is the IMU's specific force "
-                "in m/s^2 (not mg or g), and is this a recording of the unit resting in "
-                f"several poses? {out} not written"
-            )
-        source = f"vdga calibrate-accel: {cal.n_poses_} static poses of {rec.name}"
-        if cal.scale_ is not None:
-            source += f" (scale also fitted: {', '.join(f'{v:.5f}' for v in cal.scale_)})"
-        write_accel_bias(
-            out, cal.accel_bias_m_s2_, sigma_m_s2=cal.accel_bias_sigma_m_s2_, source=source
-        )
+        cal, n_imu = calibrate_accel_file(
+            rec, out, imu_topic=imu_topic, still_gyro_rad_s=still_gyro, min_still_s=min_still,
+            estimate_scale=estimate_scale,
+        )  # fmt: skip
         summary = {
             "accel_bias_m_s2": cal.accel_bias_m_s2_.tolist(),
             "accel_bias_sigma_m_s2": cal.accel_bias_sigma_m_s2_.tolist(),
@@ -251,7 +273,7 @@ def _register_accel(app: typer.Typer) -> None:
             "gyro_bias_rad_s": cal.gyro_bias_rad_s_.tolist(),
             "poses": cal.n_poses_,
             "still_segments": len(cal.still_segments_ns_),
-            "imu_samples": len(imu),
+            "imu_samples": n_imu,
             "residual_rms_m_s2": cal.residual_rms_m_s2_,
             "noise_rms_m_s2": cal.noise_rms_m_s2_,
             "condition": cal.condition_,
@@ -270,7 +292,7 @@ def _register_accel(app: typer.Typer) -> None:
             ss = ", ".join(f"{v:.5f}" for v in cal.scale_sigma_)
             echo(f"scale                          [{sc}]   1-sigma [{ss}]")
         echo(
-            f"{cal.n_poses_} poses ({len(cal.still_segments_ns_)} rests) in {len(imu)} IMU "
+            f"{cal.n_poses_} poses ({len(cal.still_segments_ns_)} rests) in {n_imu} IMU "
             f"samples; residual RMS {cal.residual_rms_m_s2_:.4f} m/s^2 (noise alone "
             f"{cal.noise_rms_m_s2_:.4f}); pose spread {cal.condition_:.2f} (1 = ideal)"
         )

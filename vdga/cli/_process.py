@@ -78,8 +78,7 @@ def _demo_accel_calibration(out: Path, bias_path: Path, walk) -> None:
     On a straight walk the bias cannot be told from a tilt of the floor (docs/ground.md)."""
     import os
 
-    from vdga.calib import AccelBiasCalibrator
-    from vdga.io import open_recording, write_accel_bias
+    from vdga.cli._calibrate import calibrate_accel_file
     from vdga.sim import ImuSimConfig, StaticPosesConfig, WalkSimulator, simulate_static_poses
 
     static = out / "static_poses.bag"
@@ -98,15 +97,7 @@ def _demo_accel_calibration(out: Path, bias_path: Path, walk) -> None:
         ),
     )
     os.replace(tmp, static)
-    with open_recording(static) as rec:
-        imu = rec.read_imu()
-    cal = AccelBiasCalibrator().fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
-    write_accel_bias(
-        bias_path,
-        cal.accel_bias_m_s2_,
-        sigma_m_s2=cal.accel_bias_sigma_m_s2_,
-        source=f"vdga demo: {cal.n_poses_} static poses of {static.name}",
-    )
+    cal, _ = calibrate_accel_file(static, bias_path, source_prefix="vdga demo")
     typer.echo(
         f"demo: accelerometer bias {[round(float(v), 4) for v in cal.accel_bias_m_s2_]} m/s^2 -> "
         f"{bias_path} (= vdga calibrate-accel {static.name} -o {bias_path.name})",
