@@ -76,34 +76,18 @@ def simulate(work: Path, terrain: str, duration_s, seed: int) -> Path:
     return path
 
 
-def calibrated_bias(
-    work: Path, terrain: str, duration_s, seed: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """The walk's device bias (truth) and what ``vdga calibrate-accel`` finds for it on a
-    simulated 12-pose static recording of the same device (same bias, other noise)."""
-    from vdga.calib import AccelBiasCalibrator
-    from vdga.io import open_recording
-    from vdga.sim import (
-        ImuSimConfig,
-        StaticPosesConfig,
-        WalkConfig,
-        WalkSimulator,
-        simulate_static_poses,
-    )
+def calibrated_bias(terrain: str, duration_s, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The walk's device bias (truth) and what ``vdga calibrate-accel``'s estimator finds for
+    it on a simulated 12-pose static recording of the same device (same bias, other noise):
+    ``tools/eval_tilt_bias.py``'s calibration."""
+    from eval_tilt_bias import calibrate
+
+    from vdga.sim import WalkConfig, WalkSimulator
 
     true_b = WalkSimulator(
         WalkConfig(terrain=terrain, duration_s=duration_s, seed=seed)
     ).imu_model.accel_bias
-    path = work / f"static_{terrain.replace(':', '')}_s{seed}.bag"
-    if not path.exists():
-        cfg = StaticPosesConfig(
-            seed=1000 + seed, imu=ImuSimConfig(accel_bias_m_s2=tuple(float(v) for v in true_b))
-        )
-        simulate_static_poses(path, cfg)
-    with open_recording(path) as rec:
-        imu = rec.read_imu()
-    est = AccelBiasCalibrator().fit(imu.stamp_ns, imu.accel_m_s2, imu.gyro_rad_s)
-    return np.asarray(true_b), np.asarray(est.accel_bias_m_s2_)
+    return np.asarray(true_b), np.asarray(calibrate(true_b, seed))
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -503,7 +487,7 @@ def main(argv=None) -> int:
             path = simulate(a.work, terrain, a.duration, seed)
             bias = None
             if a.tilt_correction and a.accel_calibration:
-                true_b, bias = calibrated_bias(a.work, terrain, a.duration, seed)
+                true_b, bias = calibrated_bias(terrain, a.duration, seed)
                 results["accel_calibration"][f"{terrain}/s{seed}"] = {
                 "true_m_s2": true_b.tolist(), "calibrated_m_s2": bias.tolist(),
                 "error_m_s2": float(np.linalg.norm(bias - true_b)),
@@ -557,7 +541,7 @@ def main(argv=None) -> int:
     for i, p in enumerate(hall):
         bias = None
         if a.tilt_correction and a.accel_calibration:
-            _, bias = calibrated_bias(a.work, "hallway", a.hallway_s or None, i + 1)
+            _, bias = calibrated_bias("hallway", a.hallway_s or None, i + 1)
         hruns.append(run(p, tilt_correction=a.tilt_correction, smooth=a.smooth, accel_bias=bias))
     for i, r in enumerate(hruns):
         m = metrics(r)
