@@ -227,7 +227,7 @@ class GyroOrientationSmoother(Estimator):
             raise InputError(f"need quaternions of shape ({n}, 4), got {q_in.shape}")
         if w_in.shape != (n, 3):
             raise InputError(f"need gyro rates of shape ({n}, 3), got {w_in.shape}")
-        t_in = t_in.astype(np.int64)
+        t_in = t_in.astype(np.int64, copy=False)
         q_ok = np.all(np.isfinite(q_in), axis=1) & (
             np.linalg.norm(np.nan_to_num(q_in), axis=1) > 1e-9
         )
@@ -237,21 +237,28 @@ class GyroOrientationSmoother(Estimator):
 
         # Sorted unique stamps among rows with a valid quaternion; rows without a valid gyro
         # stay in the series (their orientation is kept) but break the integration.
-        order = np.argsort(t_in, kind="stable")
-        order = order[q_ok[order]]
-        first = np.concatenate([[True], np.diff(t_in[order]) > 0])
-        idx = order[first]
-        del order, first
-        t, w, gok = t_in[idx], w_in[idx], w_ok[idx]
+        # The usual series (increasing stamps, every quaternion valid) is used as given: the
+        # sorted copies of a whole series would only repeat it.
+        as_given = bool(q_ok.all()) and bool(np.all(np.diff(t_in) > 0))
+        if as_given:
+            t, w, gok = t_in, w_in, w_ok
+            R = Rotation.from_quat(q_in)
+        else:
+            order = np.argsort(t_in, kind="stable")
+            order = order[q_ok[order]]
+            first = np.concatenate([[True], np.diff(t_in[order]) > 0])
+            idx = order[first]
+            del order, first
+            t, w, gok = t_in[idx], w_in[idx], w_ok[idx]
+            R = Rotation.from_quat(q_in[idx])
+            del idx
         m = t.size
-        R = Rotation.from_quat(q_in[idx])
-        del idx
         t_s = (t - t[0]) / NS_PER_S
         dt = np.diff(t_s)
         # Segment breaks: a gap, or a sample without a gyro reading on either side.
         brk = (dt > self.max_gap_s) | ~gok[:-1] | ~gok[1:]
         seg = np.concatenate([[0], np.cumsum(brk)])
-        w_f = np.where(gok[:, None], w, 0.0)
+        w_f = w if gok.all() else np.where(gok[:, None], w, 0.0)
         del w
         half = 0.5 * self.window_s
         fs = 1.0 / float(np.median(dt)) if m > 1 else 1.0
@@ -281,15 +288,18 @@ class GyroOrientationSmoother(Estimator):
             corr[sl] = np.degrees((R_m.inv() * R_b).magnitude())
         del quat_s
 
-        # Back to the input rows: every valid-quaternion row takes its stamp's result.
-        out = np.full((n, 4), np.nan)
-        sm = np.zeros(n, dtype=bool)
-        cd = np.full(n, np.nan)
-        rows = np.flatnonzero(q_ok)
-        pos = np.searchsorted(t, t_in[rows])
-        out[rows] = q_s[pos]
-        sm[rows] = done[pos]
-        cd[rows] = corr[pos]
+        if as_given:
+            out, sm, cd = q_s, done, corr
+        else:
+            # Back to the input rows: every valid-quaternion row takes its stamp's result.
+            out = np.full((n, 4), np.nan)
+            sm = np.zeros(n, dtype=bool)
+            cd = np.full(n, np.nan)
+            rows = np.flatnonzero(q_ok)
+            pos = np.searchsorted(t, t_in[rows])
+            out[rows] = q_s[pos]
+            sm[rows] = done[pos]
+            cd[rows] = corr[pos]
         self.quat_xyzw_ = out
         self.smoothed_ = sm
         self.correction_deg_ = cd
@@ -436,9 +446,17 @@ def smooth_if_consistent(
     q_s = GyroOrientationSmoother(window_s=window_s, gyro_bias="fit").smooth(
         stamp_ns, quat_xyzw, gyro_rad_s
     )
+    quat_xyzw = np.asarray(quat_xyzw, dtype=np.float64)
     good = np.all(np.isfinite(q_s), axis=1) & np.all(np.isfinite(quat_xyzw), axis=1)
     if not good.any():
         return None, float("nan")
-    d = Rotation.from_quat(q_s[good]) * Rotation.from_quat(quat_xyzw[good]).inv()
-    change = float(np.degrees(np.median(d.magnitude())))
+    # The angles block by block (the rotations of a whole series are several copies of it).
+    angle = np.full(good.size, np.nan)
+    for k0 in range(0, good.size, _BLOCK):
+        sl = slice(k0, k0 + _BLOCK)
+        g = good[sl]
+        if g.any():
+            d = Rotation.from_quat(q_s[sl][g]) * Rotation.from_quat(quat_xyzw[sl][g]).inv()
+            angle[sl][g] = d.magnitude()
+    change = float(np.degrees(np.median(angle[good])))
     return (q_s if change <= max_median_change_deg else None), change

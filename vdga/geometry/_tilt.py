@@ -26,6 +26,7 @@ Yaw is unobservable here and left untouched.
 from __future__ import annotations
 
 import numpy as np
+from scipy import sparse
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import oaconvolve
 from scipy.spatial.transform import Rotation
@@ -226,6 +227,28 @@ def _filtered_hat_basis(
     )
 
 
+def _solve_normal(G, rhs: np.ndarray) -> np.ndarray:
+    """Solve the fit's sparse normal equations ``G x = rhs``.
+
+    A sparse LU (memory linear in the number of knots); when ``G`` is singular (no usable
+    equation near some knots and no prior pinning them) the minimum-norm least-squares
+    solution instead, as numpy's ``lstsq`` gives.
+    """
+    import warnings
+
+    from scipy.sparse.linalg import MatrixRankWarning, spsolve
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MatrixRankWarning)
+        try:
+            x = spsolve(G, rhs)
+        except (MatrixRankWarning, RuntimeError):
+            x = None
+    if x is None or not np.all(np.isfinite(x)):
+        x = np.linalg.lstsq(G.toarray(), rhs, rcond=None)[0]
+    return x
+
+
 def _tilt_rotation(theta_xy: np.ndarray) -> Rotation:
     return Rotation.from_rotvec(np.column_stack([theta_xy, np.zeros(len(theta_xy))]))
 
@@ -381,6 +404,9 @@ class TiltBiasCorrector(Estimator):
             if a.shape != (t.size, 3):
                 raise InputError(f"need accelerations (N, 3) with N = {t.size}, got {a.shape}")
             ok &= np.all(np.isfinite(a), axis=1)
+        if ok.all() and t.size and np.all(np.diff(t) > 0):
+            # Already clean (the usual case): no copies of a whole series.
+            return t.astype(np.int64, copy=False), q, a
         order = np.argsort(t, kind="stable")
         order = order[ok[order]]
         t = t[order].astype(np.int64)
@@ -388,8 +414,9 @@ class TiltBiasCorrector(Estimator):
         return t[keep], q[order][keep], (a[order][keep] if a is not None else None)
 
     # ------------------------------------------------------------------ core fit
-    def _solve(self, t_s, R_meas: Rotation, a, fs_hz, b0):
-        """One centred fit on a series: knots (K,) s, tilt (K, 2) rad, bias (3,)."""
+    def _solve(self, t_s, q_meas: np.ndarray, a, fs_hz, b0):
+        """One centred fit on a series (``q_meas``: R_WS_meas, (N, 4) xyzw): knots (K,) s,
+        tilt (K, 2) rad, bias (3,)."""
         n = t_s.size
         span = t_s[-1] - t_s[0]
         nk = max(2, int(np.ceil(span / self.knot_spacing_s)) + 1)
@@ -418,22 +445,35 @@ class TiltBiasCorrector(Estimator):
         est_b = self.accel_bias_prior is not None and self.accel_bias_m_s2 is None
         theta = np.zeros((nk, 2))
         b = np.array(b0, dtype=float) if est_b else np.zeros(3)
-        D = np.diff(np.eye(nk), 2, axis=0)
         g = GRAVITY_M_S2
         Lw = _WindowedLowpass(n, half, sig, step)
         B_rows = LBs.tocsr()
+        # The priors' normal matrix: the second-difference penalty on each tilt component
+        # and the ridge on the bias. Sparse, like the data's (a knot's filtered hat meets
+        # only a few neighbours): the dense (2K+3)^2 system grew with the square of the
+        # length (~100 MB of transients on a 60-minute walk at 5 s knots).
+        D = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(max(nk - 2, 0), nk))
+        DtD = (self.smoothness * g) ** 2 * (D.T @ D)
+        RtR = sparse.block_diag(
+            [DtD, DtD, (self.accel_bias_prior or 1.0) ** 2 * sparse.eye(3)], format="csc"
+        )
         for _ in range(3):
             # The equations block by block of samples (each with the filter's margin on both
             # sides): the per-sample rotations and their low-passed copies of a whole
             # 10-minute series took ~30 MB, growing with its length.
-            G = np.zeros((2 * nk + 3, 2 * nk + 3))
+            BtWB = sparse.csr_matrix((nk, nk))
+            Cx = np.zeros((nk, 3))  # theta_x-bias coupling
+            Cy = np.zeros((nk, 3))  # theta_y-bias coupling
+            Gbb = np.zeros((3, 3))
             rhs = np.zeros(2 * nk + 3)
             w_sum = 0.0
             for c0 in range(0, n, _SAMPLE_BLOCK):
                 c1 = min(n, c0 + _SAMPLE_BLOCK)
                 w0, w1 = max(c0 - Lw.margin, 0), min(c1 + Lw.margin, n)
                 sl = slice(w0, w1)
-                R_c = _tilt_rotation(_piecewise_linear(t_s[sl], knots, theta)).inv() * R_meas[sl]
+                # R_WS_meas of the window only (a whole series' Rotation is another copy).
+                R_meas = Rotation.from_quat(q_meas[sl])
+                R_c = _tilt_rotation(_piecewise_linear(t_s[sl], knots, theta)).inv() * R_meas
                 M = R_c.as_matrix()  # (W, 3, 3)
                 m = np.einsum("nij,nj->ni", M, a[sl] - b)
                 Lm = Lw(m[:, :2], w0, w1)
@@ -460,33 +500,28 @@ class TiltBiasCorrector(Estimator):
                 # the corrected frame: L[m]_xy changes by g (-d_y, d_x) ... so the residual
                 # L[m] = g (d_y, -d_x) + L[R_c]_xy db.
                 Bb = B_rows[d0 // step : d0 // step + rows.size]
-                BtWB = (Bb.T @ Bb.multiply(ws[:, None])).toarray()
-                G[:nk, :nk] += g * g * BtWB
-                G[nk : 2 * nk, nk : 2 * nk] += g * g * BtWB
-                G[:nk, 2 * nk :] += -g * (Bb.T @ (ws[:, None] * LRy))
-                G[nk : 2 * nk, 2 * nk :] += g * (Bb.T @ (ws[:, None] * LRx))
-                G[2 * nk :, 2 * nk :] += LRx.T @ (ws[:, None] * LRx) + LRy.T @ (ws[:, None] * LRy)
+                BtWB = BtWB + Bb.T @ Bb.multiply(ws[:, None])
+                Cx += -g * (Bb.T @ (ws[:, None] * LRy))
+                Cy += g * (Bb.T @ (ws[:, None] * LRx))
+                Gbb += LRx.T @ (ws[:, None] * LRx) + LRy.T @ (ws[:, None] * LRy)
                 rhs[:nk] += -g * (Bb.T @ (ws * yy))
                 rhs[nk : 2 * nk] += g * (Bb.T @ (ws * yx))
                 rhs[2 * nk :] += LRx.T @ (ws * yx) + LRy.T @ (ws * yy)
             # Weights of mean 1: the balance between data and the priors does not depend on
             # how much of the walk turns.
             w_mean = w_sum / n
-            G /= w_mean
+            Gtt = (g * g / w_mean) * BtWB
+            C = np.vstack([Cx, Cy]) / w_mean
+            G = sparse.bmat(
+                [[sparse.block_diag([Gtt, Gtt]), sparse.csr_matrix(C)],
+                 [sparse.csr_matrix(C.T), sparse.csr_matrix(Gbb / w_mean)]],
+                format="csc",
+            ) + RtR  # fmt: skip
             rhs /= w_mean
-            G[2 * nk :, :nk] = G[:nk, 2 * nk :].T
-            G[2 * nk :, nk : 2 * nk] = G[nk : 2 * nk, 2 * nk :].T
-            reg = [
-                np.hstack([self.smoothness * g * D, np.zeros_like(D), np.zeros((len(D), 3))]),
-                np.hstack([np.zeros_like(D), self.smoothness * g * D, np.zeros((len(D), 3))]),
-                np.hstack([np.zeros((3, 2 * nk)), (self.accel_bias_prior or 1.0) * np.eye(3)]),
-            ]
-            R_ = np.vstack(reg)
             # Regularise the total (theta + step, b + step), not the step.
             x0 = np.concatenate([theta[:, 0], theta[:, 1], b])
-            G += R_.T @ R_
-            rhs += R_.T @ (-R_ @ x0)
-            sol = np.linalg.lstsq(G, rhs, rcond=None)[0]
+            rhs -= RtR @ x0
+            sol = _solve_normal(G, rhs)
             theta += np.column_stack([sol[:nk], sol[nk : 2 * nk]])
             if est_b:
                 b += sol[2 * nk :]
@@ -518,12 +553,11 @@ class TiltBiasCorrector(Estimator):
                 f"IMU series too short: {t_s[-1]:.2f} s < min_duration_s = {self.min_duration_s} s"
             )
         fs = 1.0 / float(np.median(np.diff(t_s)))
-        R_meas = Rotation.from_quat(q)
         known = self._known_bias()
         if known is not None:
             a = a - known
         if not self.causal:
-            knots, theta, b = self._solve(t_s, R_meas, a, fs, np.zeros(3))
+            knots, theta, b = self._solve(t_s, q, a, fs, np.zeros(3))
             self.knot_ns_ = t[0] + np.round(knots * NS_PER_S).astype(np.int64)
             self.tilt_rad_ = theta
         else:
@@ -532,7 +566,7 @@ class TiltBiasCorrector(Estimator):
             b = np.zeros(3)
             for u in ups:
                 sel = (t_s > u - self.history_s) & (t_s <= u)
-                knots, theta, b = self._solve(t_s[sel], R_meas[sel], a[sel], fs, b)
+                knots, theta, b = self._solve(t_s[sel], q[sel], a[sel], fs, b)
                 at = max(u - self.causal_lag_s, t_s[sel][0])
                 thetas.append([np.interp(at, knots, theta[:, k]) for k in range(2)])
             # Before the first update: the first estimate (from the first seconds) holds.
