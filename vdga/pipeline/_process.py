@@ -293,7 +293,7 @@ class _Run:
             )
             self._tick("read_truth", t0)
             self.camera = rec.camera or (self.mount.camera if self.mount else None)
-            self.frames = FrameColumns()
+            self.frames = FrameColumns(max(counts["depth"], 16))
             self.viz = self._open_viz()
             try:
                 kinds = set()
@@ -338,6 +338,12 @@ class _Run:
         t, q, g, a = b["t"], b["quat"], b["gyro"], b["accel"]
         ok = np.isfinite(q).all(axis=1) & np.isfinite(g).all(axis=1) & np.isfinite(a).all(axis=1)
         self.summary["imu_nonfinite"] = int((~ok).sum())
+        stats = _gaps(t, self.config.pipeline.gap_factor)
+        if ok.all() and t.size >= 2 and np.all(np.diff(t) > 0):
+            # Already clean (the usual case): the pass's columns are used as they are.
+            self.summary["imu_duplicate_stamps"] = 0
+            self._imu_buf = _Columns(self._imu_buf._SPEC, 1)
+            return {"t": t, "quat": q, "gyro": g, "accel": a, "stats": stats}
         # Interpolation needs strictly increasing stamps: sort, drop repeated stamps.
         idx = np.flatnonzero(ok)[np.argsort(t[ok], kind="stable")]
         ts = t[idx]
@@ -352,7 +358,7 @@ class _Run:
             "quat": q[idx],
             "gyro": g[idx],
             "accel": a[idx],
-            "stats": _gaps(t, self.config.pipeline.gap_factor),
+            "stats": stats,
         }
         self._imu_buf = _Columns(self._imu_buf._SPEC, 1)  # the pass's copy is not needed now
         return out
@@ -364,6 +370,11 @@ class _Run:
         t, v = b["t"], b["v"]
         stats = _gaps(t, self.config.pipeline.gap_factor)
         ok = np.isfinite(v)
+        if ok.all() and t.size >= 2 and np.all(np.diff(t) > 0):
+            # Already clean (the usual case): the pass's columns are used as they are.
+            stats["nonfinite"] = 0
+            self._fsr_buf = _Columns(self._fsr_buf._SPEC, 1)
+            return {"t": t, "v": v, "stats": stats}
         order = np.argsort(t[ok], kind="stable")
         t, v = t[ok][order], v[ok][order]
         keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
@@ -436,9 +447,13 @@ class _Run:
         """
         from vdga.records import DepthFrame, HeelPressureSample, ImuSample
 
+        # Sized by the index's message counts: growing by doubling held up to 3x a series
+        # while it copied (the counts are a hint; a longer stream still grows).
+        n_imu, n_fsr = (max(self.counts[k], 16) for k in ("imu", "heel_pressure"))
         self._imu_buf = _Columns({"t": (np.int64, ()), "quat": (np.float64, (4,)),
-                                  "gyro": (np.float64, (3,)), "accel": (np.float64, (3,))})  # fmt: skip
-        self._fsr_buf = _Columns({"t": (np.int64, ()), "v": (np.float64, ())})
+                                  "gyro": (np.float64, (3,)), "accel": (np.float64, (3,))},
+                                 n_imu)  # fmt: skip
+        self._fsr_buf = _Columns({"t": (np.int64, ()), "v": (np.float64, ())}, n_fsr)
         if StreamKind.DEPTH in kinds:
             self._start_depth(total)
         self.t0_ns = None
