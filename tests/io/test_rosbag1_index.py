@@ -58,6 +58,33 @@ def test_same_messages_in_the_same_order_as_rosbags(bag, topics, kw):
     assert got == want
 
 
+def test_chunk_summary_keeps_rosbags_topic_counts_and_times(bag):
+    """The per-chunk records are folded into one summary after open: the topic counts and
+    the first/last times rosbags derives from them are unchanged."""
+    got, want = {}, {}
+    for cls, out in ((Reader, want), (CompactReader1, got)):
+        with cls(bag) as r:
+            out["topics"] = {t: i.msgcount for t, i in r.topics.items()}
+            out["times"] = (r.start_time, r.end_time, r.duration, r.message_count)
+            out["chunks"] = len(r.chunk_infos)
+    assert want["chunks"] > 20 and got["chunks"] == 1
+    assert got["topics"] == want["topics"] and got["times"] == want["times"]
+
+
+def test_release_index_keeps_the_other_topics_and_refuses_the_released(bag):
+    with open_recording(bag) as rec:
+        before = [(t, n) for t, n, _ in rec.messages(["/b"])]
+        counts = dict(rec.topics)
+        rec.release_index({"/b"})
+        reader = rec._reader.readers[0]
+        kept = {c.id for c in reader.connections if c.topic == "/b"}
+        assert all(v[0].size == 0 for k, v in reader._idx.items() if k not in kept)
+        assert [(t, n) for t, n, _ in rec.messages(["/b"])] == before
+        assert rec.topics == counts
+        with pytest.raises(RuntimeError, match="released"):
+            next(rec.messages(["/a"]))
+
+
 def test_open_recording_uses_the_compact_index(bag):
     with open_recording(bag) as rec:
         assert type(rec._reader.readers[0]) is CompactReader1

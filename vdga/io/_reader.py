@@ -248,6 +248,7 @@ class Recording:
         self.end_ns = 0
         self.message_count = 0
         self._reader: Any = None
+        self._released: set[str] = set()
 
     # -- lifecycle -------------------------------------------------------------------------------
     def open(self) -> None:
@@ -267,6 +268,7 @@ class Recording:
             except OSError as exc:  # e.g. a storage file without read permission
                 raise RecordingError(self.path, f"cannot read: {exc}") from None
         self._reader = reader
+        self._released = set()
         try:
             self.topics = {
                 t: (info.msgtype or "?", int(info.msgcount)) for t, info in reader.topics.items()
@@ -341,6 +343,23 @@ class Recording:
                 self.path, f"topic has type {found}, expected {msgtype}", topic=topic
             )
 
+    def release_index(self, keep: Collection[str]) -> None:
+        """Free the message index of every topic not in ``keep``.
+
+        For a long pass that reads only some topics (``vdga process`` streams depth, IMU and
+        FSR after reading the truth): a ROS1 bag's index costs 16 bytes a message for as
+        long as the recording is open. Other formats are unaffected. Reading a released
+        topic afterwards raises.
+        """
+        from vdga.io._rosbag1 import CompactReader1
+
+        reader = self._check_open()
+        keep = set(keep)
+        self._released |= set(self.topics) - keep
+        for r in reader.readers:
+            if isinstance(r, CompactReader1):
+                r.release({c.id for c in r.connections if c.topic in keep})
+
     def messages(self, topics: Collection[str]) -> Iterator[tuple[str, int, Any]]:
         """Low level: ``(topic, log_ns, message)`` of the given topics, in log-time order.
 
@@ -349,6 +368,10 @@ class Recording:
         """
         reader = self._check_open()
         wanted = set(topics)
+        if wanted & self._released:
+            raise RuntimeError(
+                f"{self.path}: the index of {sorted(wanted & self._released)} was released"
+            )
         conns = [c for c in reader.connections if c.topic in wanted]
         if not conns:
             return

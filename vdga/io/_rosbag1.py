@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import os
+from array import array
 from collections.abc import Collection, Generator
 from io import BytesIO
 from typing import Any
@@ -54,8 +55,8 @@ def compact_index_supported() -> bool:
     subclass relies on (the names are checked too, against a reinstall in place)."""
     if _rosbags_version() != TESTED_ROSBAGS:
         return False
-    names = ("Header", "RecordType", "ReaderError", "Connection", "read_bytes", "read_uint32",
-             "deserialize_uint32")  # fmt: skip
+    names = ("Header", "RecordType", "ReaderError", "Connection", "ChunkInfo", "read_bytes",
+             "read_uint32", "deserialize_uint32")  # fmt: skip
     return (
         all(hasattr(_r1, n) for n in names)
         and all(
@@ -71,7 +72,7 @@ class CompactReader1(_r1.Reader):
     def __init__(self, path: Any) -> None:
         super().__init__(path)
         self._chunk_no: dict[int, int] = {}
-        self._parts: dict[int, list[tuple[np.ndarray, int]]] = {}
+        self._parts: dict[int, tuple[bytearray, array]] = {}
         self._idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def open(self) -> None:
@@ -80,10 +81,12 @@ class CompactReader1(_r1.Reader):
         super().open()  # calls read_index_data per index record; its lists stay empty
         idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         for conn in self.connections:
-            parts = self._parts.get(conn.id, [])
-            if parts:
-                rec = np.concatenate([p for p, _ in parts])
-                chunk = np.concatenate([np.full(p.size, c, dtype=np.int32) for p, c in parts])
+            parts = self._parts.get(conn.id)
+            if parts is not None:
+                data, chunks = parts
+                rec = np.frombuffer(data, dtype=_IDX_DTYPE)
+                pairs = np.frombuffer(chunks, dtype=np.int64).reshape(-1, 2)
+                chunk = np.repeat(pairs[:, 0].astype(np.int32), pairs[:, 1])
                 t = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
                 # rosbags sorts each connection's list by time only (a stable sort).
                 order = np.argsort(t, kind="stable")
@@ -94,6 +97,22 @@ class CompactReader1(_r1.Reader):
         self._parts = {}
         self._idx = idx
         self.indexes = {}
+        if self.chunk_infos:
+            # One summary instead of rosbags' record per chunk (a dict of counts each, ~400
+            # bytes, ~1.5 MB per 10 minutes of this device): after open only the first and
+            # last time and the per-connection counts are read from them.
+            counts: dict[int, int] = {}
+            for info in self.chunk_infos:
+                for cid, k in info.connection_counts.items():
+                    counts[cid] = counts.get(cid, 0) + k
+            self.chunk_infos = [
+                _r1.ChunkInfo(
+                    self.chunk_infos[0].pos,
+                    min(x.start_time for x in self.chunk_infos),
+                    max(x.end_time for x in self.chunk_infos),
+                    counts,
+                )
+            ]
         self.connections = [
             _r1.Connection(*x[0:5], int(idx[x.id][0].size), *x[6:]) for x in self.connections
         ]
@@ -101,6 +120,14 @@ class CompactReader1(_r1.Reader):
     def close(self) -> None:
         self._idx = {}
         super().close()
+
+    def release(self, keep: Collection[int]) -> None:
+        """Free the index of every connection whose id is not in ``keep`` (their messages
+        cannot be read any more; counts and times stay)."""
+        empty = (np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0, np.uint32))
+        for cid in self._idx:
+            if cid not in keep:
+                self._idx[cid] = empty
 
     def read_index_data(self, pos: int, indexes: Any) -> None:
         """Parse one index-data record (rosbags' checks) into an array, not into ``indexes``."""
@@ -136,9 +163,13 @@ class CompactReader1(_r1.Reader):
         data = self.bio.read(size)
         assert len(data) == size
         chunk = self._chunk_no.setdefault(pos, len(self._chunk_no))
-        self._parts.setdefault(conn, []).append(
-            (np.frombuffer(data, dtype=_IDX_DTYPE).copy(), chunk)
-        )
+        # Appended as bytes (one growing buffer per connection, not an object per record:
+        # those fragmented the heap for the whole run).
+        if conn not in self._parts:
+            self._parts[conn] = (bytearray(), array("q"))
+        buf_data, buf_chunks = self._parts[conn]
+        buf_data += data
+        buf_chunks.extend((chunk, count))
 
     def messages(
         self,
