@@ -311,6 +311,9 @@ class _Run:
                     self.skip("ground: no camera intrinsics (no /cam_info, no mount camera)")
                 else:
                     kinds.add(StreamKind.DEPTH)
+                # Only these are read from now on: the other topics' index goes (truth,
+                # camera info, intensity: 60 % of a simulator bag's messages).
+                rec.release_index({cfg.topics.topic(k) for k in kinds})
                 self._pass(rec, kinds, counts["depth"])
                 # Nothing more is read: the bag's message index goes now (close is idempotent).
                 rec.close()
