@@ -252,3 +252,24 @@ def test_fit_by_sample_blocks_equals_one_block(monkeypatch, kw):
     assert np.degrees(np.abs(whole.tilt_rad_).max()) > 0.5  # a real tilt was fitted
     np.testing.assert_allclose(blocks.tilt_rad_, whole.tilt_rad_, rtol=0, atol=1e-10)
     np.testing.assert_allclose(blocks.accel_bias_m_s2_, whole.accel_bias_m_s2_, atol=1e-10)
+
+
+def test_sparse_normal_solve_matches_dense_and_falls_back_when_singular():
+    """The fit's sparse solve gives the dense solution, and numpy's minimum-norm
+    least-squares answer when the system is singular (no equation pins some unknowns)."""
+    from scipy import sparse
+
+    from vdga.geometry._tilt import _solve_normal
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(40, 12))
+    G = A.T @ A + 0.1 * np.eye(12)
+    rhs = rng.normal(size=12)
+    np.testing.assert_allclose(
+        _solve_normal(sparse.csc_matrix(G), rhs), np.linalg.solve(G, rhs), rtol=1e-10
+    )
+    G_sing = G.copy()
+    G_sing[:, 5] = G_sing[5, :] = 0.0  # unknown 5 is in no equation
+    x = _solve_normal(sparse.csc_matrix(G_sing), rhs)
+    np.testing.assert_allclose(x, np.linalg.lstsq(G_sing, rhs, rcond=None)[0], atol=1e-10)
+    assert np.all(np.isfinite(x))
