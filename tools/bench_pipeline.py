@@ -38,6 +38,30 @@ res = {}
 t0 = time.perf_counter()
 if mode == "process":
     import dataclasses
+    import threading
+    from vdga.pipeline import _process as P
+    # Peak RSS per stage of the run: a thread samples /proc/self/statm every 20 ms and
+    # charges it to the stage running then (the _Run methods are wrapped to mark it).
+    stage, peaks = ["start (imports, open, truth)"], {}
+    def _sample():
+        while True:
+            with open("/proc/self/statm") as f:
+                mb = int(f.read().split()[1]) * resource.getpagesize() / 1e6
+            peaks[stage[0]] = max(peaks.get(stage[0], 0.0), mb)
+            time.sleep(0.02)
+    def _mark(name):
+        fn = getattr(P._Run, name)
+        def wrapped(self, *a, **k):
+            prev, stage[0] = stage[0], name.strip("_")
+            try:
+                return fn(self, *a, **k)
+            finally:
+                stage[0] = prev
+        setattr(P._Run, name, wrapped)
+    for _name in ("_pass", "_tilt_correction", "_write_ground_csv", "_gait", "_log_series",
+                  "_close_viz", "_metrics", "_figures", "_write_summary"):
+        _mark(_name)
+    threading.Thread(target=_sample, daemon=True).start()
     from vdga.config import VdgaConfig
     from vdga.pipeline import process_recording
     cfg = VdgaConfig()
@@ -47,6 +71,7 @@ if mode == "process":
     res["summary_timing"] = r.summary["timing"]
     res["frames"] = r.summary["counts"]["depth"]
     res["duration_s"] = r.summary["duration_s"]
+    res["stage_peak_rss_mb"] = {k: round(v, 1) for k, v in peaks.items()}
 elif mode == "decode":
     from vdga.io import open_recording
     from vdga.records import StreamKind
@@ -250,6 +275,11 @@ def main() -> None:
         f"{args.duration / 60:g} min {lr['peak_rss_mb']:.0f} MB, ratio {ratio:.2f} "
         f"(target: < 500 MB and ~1.0 whatever the length)"
     )
+    for key in ("short_default", "long_default"):
+        st = res[key].get("stage_peak_rss_mb", {})
+        lines.append(
+            f"{key}: peak RSS by stage (MB): " + ", ".join(f"{k} {v:.0f}" for k, v in st.items())
+        )
     for key in ("long_default", "long_no_truth_no_rrd"):
         if key not in res:
             continue
