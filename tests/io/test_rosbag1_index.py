@@ -142,3 +142,24 @@ def test_the_installed_rosbags_is_the_tested_series():
 
     assert _rosbag1._rosbags_version() == _rosbag1.TESTED_ROSBAGS
     assert _rosbag1.compact_index_supported()
+
+
+@pytest.mark.parametrize("block", [1, 3, 7, 64])
+def test_blockwise_merge_is_the_stable_sort_of_the_concatenation(block):
+    """Merging block by block (memory of a block) gives heapq.merge's order, ties included."""
+    from vdga.io._rosbag1 import _merged
+
+    rng = np.random.default_rng(block)
+    cols = []
+    for n in (200, 0, 57, 300):
+        t = np.sort(rng.integers(0, 80, n)).astype(np.int64)  # many equal stamps
+        cols.append((t, rng.integers(0, 9, n).astype(np.int32), np.arange(n, dtype=np.uint32)))
+    cols.append((np.full(20, 40, np.int64), np.zeros(20, np.int32), np.arange(20, dtype=np.uint32)))
+    t_all = np.concatenate([c[0] for c in cols])
+    order = np.argsort(t_all, kind="stable")
+    want = [np.concatenate([c[k] for c in cols])[order] for k in range(3)]
+    blocks = list(_merged(cols, block))
+    got = [np.concatenate([b[k] for b in blocks]) for k in range(3)]
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g, w)
+    assert len(blocks) > 1

@@ -66,6 +66,43 @@ def compact_index_supported() -> bool:
     )
 
 
+def _merged(
+    cols: list[tuple[np.ndarray, np.ndarray, np.ndarray]], block: int = _ENTRY_BLOCK
+) -> Generator[tuple[np.ndarray, np.ndarray, np.ndarray], None, None]:
+    """Blocks of the time-sorted per-connection columns ``(t, chunk, offset)`` merged in
+    ``heapq.merge`` order: by time, ties in connection order, then list order.
+
+    Each block takes from every connection the entries before a bound (the earliest of the
+    connections' ``block``-th next stamps), so equal stamps never straddle two blocks, and a
+    stable sort of the block's concatenation (in connection order) is the merge's order.
+    Memory: a block, not a copy of the whole merged index.
+    """
+    pos = [0] * len(cols)
+    ends = [c[0].size for c in cols]
+    while True:
+        nxt = [c[0][p + block] for c, p, e in zip(cols, pos, ends, strict=True) if p + block < e]
+        if not nxt:
+            stop = ends
+        else:
+            bound = min(nxt)
+            stop = [int(np.searchsorted(c[0][p:e], bound, side="left")) + p
+                    for c, p, e in zip(cols, pos, ends, strict=True)]  # fmt: skip
+            if stop == pos:  # all next entries share the bound's stamp: take its ties
+                stop = [int(np.searchsorted(c[0][p:e], bound, side="right")) + p
+                        for c, p, e in zip(cols, pos, ends, strict=True)]  # fmt: skip
+        parts = [(c, p, q) for c, p, q in zip(cols, pos, stop, strict=True) if q > p]
+        if not parts:
+            return
+        t = np.concatenate([c[0][p:q] for c, p, q in parts])
+        order = np.argsort(t, kind="stable")
+        yield (
+            t[order],
+            np.concatenate([c[1][p:q] for c, p, q in parts])[order],
+            np.concatenate([c[2][p:q] for c, p, q in parts])[order],
+        )
+        pos = stop
+
+
 class CompactReader1(_r1.Reader):
     """``rosbags.rosbag1.Reader`` whose per-message index is three numpy columns."""
 
@@ -186,18 +223,9 @@ class CompactReader1(_r1.Reader):
         cols = [self._idx[x.id] for x in connections]
         if not cols:
             return
-        t = np.concatenate([c[0] for c in cols])
-        ch = np.concatenate([c[1] for c in cols])
-        off = np.concatenate([c[2] for c in cols])
-        # heapq.merge of sorted lists = a stable sort of their concatenation (ties keep the
-        # connection order, then each list's order).
-        order = np.argsort(t, kind="stable")
         chunk_pos = self._chunk_no_to_pos()
-        for b0 in range(0, order.size, _ENTRY_BLOCK):
-            sel = order[b0 : b0 + _ENTRY_BLOCK]
-            for time, cno, offset in zip(
-                t[sel].tolist(), ch[sel].tolist(), off[sel].tolist(), strict=True
-            ):
+        for t, ch, off in _merged(cols):
+            for time, cno, offset in zip(t.tolist(), ch.tolist(), off.tolist(), strict=True):
                 if start is not None and time < start:
                     continue
                 if stop is not None and time >= stop:
