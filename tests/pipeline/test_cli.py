@@ -160,23 +160,27 @@ def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path, capsys):
     assert (out / "ground.csv").exists()
 
 
-def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, capsys):
-    """Ctrl-C (SIGINT to the process group) during `vdga process DIR --jobs 2`: one line,
-    exit 130; on rerun every recording is done, and only those whose marker was published
-    count as up to date."""
+@pytest.mark.parametrize("group", [True, False], ids=["ctrl_c_to_group", "sigint_to_parent"])
+def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, capsys, group):
+    """Ctrl-C during `vdga process DIR --jobs 2`, as a terminal sends it (SIGINT to the
+    process group) or as `kill -INT` does (to the parent only: it stops the workers): one
+    line, exit 130; on rerun every recording is done, and only those whose marker was
+    published count as up to date."""
     import sys
 
     study = tmp_path / "study"
     study.mkdir()
     for i in range(3):
-        write_walk(study / f"w{i}.bag", Walk(duration_s=12.0, fps=20.0))
+        write_walk(study / f"w{i}.bag", Walk(duration_s=30.0, fps=20.0))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "vdga", "process", str(study), "--out", str(out), "--jobs",
            "2", "--no-rrd"]  # fmt: skip
-    code, err = _interrupt(cmd, lambda: any(out.glob("*/.partial-*")), group=True)
+    code, err = _interrupt(cmd, lambda: any(out.glob("*/.partial-*")), group=group)
     _assert_interrupted(code, err)
     published = {p.name for p in out.iterdir() if read_marker(p) is not None}
-    assert len(published) < 3
+    # Interrupted within a second of the first recording's start (each takes several):
+    # the running ones were stopped, not waited for, and none was published.
+    assert published == set()
     for p in out.iterdir():
         if p.name not in published:  # nothing but left-overs the rerun drops
             assert not [f for f in p.iterdir() if not f.name.startswith(".")], p

@@ -270,17 +270,58 @@ def make_tasks(
 _STARTED = None
 
 
+_IN_TASK = False
+_STOPPED = False
+
+
+def _stop(signum, frame) -> None:
+    """A pool worker's SIGTERM from the parent: stop the running recording (its outputs are
+    not published, OutputFolder removes the partial folder) and start no other (the pool
+    may already have queued one to this worker). Once only, so that the cleanup itself is
+    not interrupted."""
+    import signal
+
+    global _STOPPED
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _STOPPED = True
+    if _IN_TASK:
+        raise KeyboardInterrupt
+
+
 def _pool_init(started) -> None:
+    import signal
+
     global _STARTED
     _STARTED = started
+    # Ctrl-C is the parent's to handle: it stops the workers with one SIGTERM each (below),
+    # whether the SIGINT reached the whole process group (a terminal) or only the parent
+    # (kill -INT, a job scheduler), and a worker never sees two interrupts.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop)
 
 
 def _pool_task(i: int, task: RecordingTask) -> dict:
+    global _IN_TASK
     # A store into shared memory: visible to the parent even when this worker dies right
     # after it, and it never blocks (a queue read only after the pool ends would fill its
     # pipe after a few thousand notes and stall every worker).
+    if _STOPPED:
+        raise KeyboardInterrupt
     _STARTED[i] = 1
-    return run_task(task)
+    _IN_TASK = True
+    try:
+        return run_task(task)
+    finally:
+        _IN_TASK = False
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGTERM to each live worker of ``pool`` (see :func:`_stop`)."""
+    # The executor has no public handle on its processes; _processes is the stable
+    # attribute (Python 3.8-3.13) and is read only here.
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
 
 
 def _died_row(task: RecordingTask, exitcode: int | None, seconds: float) -> dict:
@@ -367,6 +408,7 @@ def _run_pool(tasks: list[RecordingTask], jobs: int, on_row: Callable[[int, dict
                         continue
                     on_row(i, row)
             except KeyboardInterrupt:
+                _stop_workers(pool)
                 pool.shutdown(wait=True, cancel_futures=True)
                 raise
         if not broken:
