@@ -24,7 +24,11 @@ def wrap_phase_error(phase_pred: np.ndarray, phase_true: np.ndarray) -> np.ndarr
     """Cyclic error pred - true wrapped to [-0.5, 0.5) cycles (dissertation 7.2.2: an error of
     99% is -1%)."""
     d = np.asarray(phase_pred, dtype=np.float64) - np.asarray(phase_true, dtype=np.float64)
-    return (d + 0.5) % 1.0 - 0.5
+    # In place: (d + 0.5) % 1.0 - 0.5 without two more temporaries as long as d.
+    d += 0.5
+    np.remainder(d, 1.0, out=d)
+    d -= 0.5
+    return d
 
 
 @dataclass(frozen=True)
@@ -89,15 +93,22 @@ def evaluate_phase(
     both = labelled & np.isfinite(p)
     if not both.any():
         raise InputError("no sample has both a reference and an estimated phase")
-    e = wrap_phase_error(p[both], y[both])
+    n, n_missing = int(both.sum()), int((labelled & ~both).sum())
+    # Every sample compared: no subset copies (a walk's worth each).
+    e = wrap_phase_error(p, y) if n == both.size else wrap_phase_error(p[both], y[both])
+    del labelled, both
+    abs_e = np.abs(e)
+    within_10 = float(np.mean(abs_e <= 0.10))
+    median_abs = float(np.median(abs_e, overwrite_input=True))  # abs_e is ours: no copy
+    del abs_e
     errors = PhaseErrors(
-        n=int(both.sum()),
+        n=n,
         mean=float(e.mean()),
         std=float(e.std()),
         rmse=float(np.sqrt(np.mean(e**2))),
-        within_10=float(np.mean(np.abs(e) <= 0.10)),
-        median_abs=float(np.median(np.abs(e))),
-        n_missing=int((labelled & ~both).sum()),
+        within_10=within_10,
+        median_abs=median_abs,
+        n_missing=n_missing,
     )
     return errors, e
 

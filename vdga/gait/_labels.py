@@ -10,6 +10,9 @@ from vdga._errors import InputError
 
 __all__ = ["PhaseLabels", "label_phase"]
 
+#: Samples labelled at a time.
+_BLOCK = 65_536
+
 
 @dataclass(frozen=True)
 class PhaseLabels:
@@ -106,11 +109,16 @@ def label_phase(
     phase = np.full(t.shape, np.nan)
     index = np.full(t.shape, -1, dtype=int)
     if strides.shape[0]:
-        k = np.searchsorted(hs, t, side="right") - 1  # stride that started at or before t
-        inside = (k >= 0) & (k < strides.shape[0])
-        inside[inside] &= ok[k[inside]]
-        kk = k[inside]
-        start = strides[kk, 0]
-        phase[inside] = (t[inside] - start) / (strides[kk, 1] - start)
-        index[inside] = kk
+        # Block by block (each sample's label is its own): the temporaries of a whole
+        # walk's samples took ~9 arrays of its length (~25 MB per hour at 100 Hz).
+        for b0 in range(0, t.size, _BLOCK):
+            sl = slice(b0, b0 + _BLOCK)
+            tb = t[sl]
+            k = np.searchsorted(hs, tb, side="right") - 1  # stride that started at or before t
+            inside = (k >= 0) & (k < strides.shape[0])
+            inside[inside] &= ok[k[inside]]
+            kk = k[inside]
+            start = strides[kk, 0]
+            phase[sl][inside] = (tb[inside] - start) / (strides[kk, 1] - start)
+            index[sl][inside] = kk
     return PhaseLabels(phase, index, strides, ok, int((~ok).sum()))

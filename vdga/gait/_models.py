@@ -113,8 +113,15 @@ class PhasorRegressor(BasePhaseRegressor):
             raise InputError(f"alpha must be >= 0, got {self.alpha!r}")
         sc = StandardScaler().fit(X)
         Z = sc.transform(X)
-        lin = LinearRegression() if self.alpha == 0 else Ridge(alpha=float(self.alpha))
+        # Z is ours: centred in place rather than copied once more (same numbers, one
+        # training matrix less at the fit's peak).
+        lin = (
+            LinearRegression(copy_X=False)
+            if self.alpha == 0
+            else Ridge(alpha=float(self.alpha), copy_X=False)
+        )
         lin.fit(Z, phase_to_phasor(y))
+        del Z
         self.x_mean_ = sc.mean_
         self.x_scale_ = sc.scale_
         self.coef_ = np.atleast_2d(lin.coef_)
