@@ -67,7 +67,7 @@ class GroundSeries:
         h = np.asarray(self.height_m, dtype=np.float64).reshape(-1)
         if n.shape[0] != t.size or h.size != t.size:
             raise InputError("GroundSeries arrays must have one row per stamp")
-        object.__setattr__(self, "stamp_ns", t.astype(np.int64))
+        object.__setattr__(self, "stamp_ns", t.astype(np.int64, copy=False))
         object.__setattr__(self, "normal_c", n)
         object.__setattr__(self, "height_m", h)
         if self.normal_w is not None:
@@ -177,6 +177,16 @@ class FeatureSpec:
     @property
     def uses_ground(self) -> bool:
         return any(g.startswith("ground") for g in self.groups)
+
+    @property
+    def uses_orientation(self) -> bool:
+        return any(g in ("gravity", "quat") for g in self.groups)
+
+    @property
+    def row_local(self) -> bool:
+        """Whether a row's predictors depend only on that row's samples (and the ground
+        series): no lags, no low-passes. Then any subset of rows can be built alone."""
+        return not (self.lags_s or self.ema_tau_s)
 
     @property
     def base_names(self) -> list[str]:

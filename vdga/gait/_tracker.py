@@ -114,12 +114,34 @@ def track_phase(
     ph = np.full(t.size, np.nan)
     f = np.full(t.size, np.nan)
     P = np.asarray(phasor, dtype=np.float64)
-    ok = np.all(np.isfinite(P), axis=1)
     # Python floats a block at a time (whole-walk lists took ~100 bytes per sample).
     for b0 in range(0, t.size, _BLOCK):
-        b1 = min(t.size, b0 + _BLOCK)
-        tl, cl, sl = t[b0:b1].tolist(), P[b0:b1, 0].tolist(), P[b0:b1, 1].tolist()
-        for i in np.flatnonzero(ok[b0:b1]).tolist():
-            ph[b0 + i] = tr.update(tl[i], cl[i], sl[i])
-            f[b0 + i] = tr.cadence_hz
+        sl = slice(b0, b0 + _BLOCK)
+        track_block(tr, t[sl], P[sl], ph[sl], f[sl])
     return ph, f
+
+
+def track_block(
+    tracker: PhaseTracker,
+    t_s: np.ndarray,
+    phasor: np.ndarray,
+    phase_out: np.ndarray,
+    cadence_out: np.ndarray,
+) -> None:
+    """Feed one block of rows to a running tracker (NaN phasor rows skipped).
+
+    The blocks of a sequence, fed in order to one tracker, give what :func:`track_phase`
+    gives on the whole sequence. ``phase_out`` and ``cadence_out`` (n,) are filled in place
+    at the rows with a phasor (views into whole-sequence arrays work).
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Seconds since the sequence's first sample.
+    phasor : ndarray, shape (n, 2)
+    """
+    ok = np.all(np.isfinite(phasor), axis=1)
+    tl, cl, sl = t_s.tolist(), phasor[:, 0].tolist(), phasor[:, 1].tolist()
+    for i in np.flatnonzero(ok).tolist():
+        phase_out[i] = tracker.update(tl[i], cl[i], sl[i])
+        cadence_out[i] = tracker.cadence_hz

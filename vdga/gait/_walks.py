@@ -21,7 +21,7 @@ from vdga.gait._features import FeatureSpec, GroundSeries, build_features
 from vdga.gait._heel_strike import HeelStrikeDetector
 from vdga.gait._labels import PhaseLabels, label_phase
 from vdga.gait._models import BasePhaseRegressor, PhaseModel, phasor_to_phase
-from vdga.gait._tracker import TrackerConfig, track_phase
+from vdga.gait._tracker import PhaseTracker, TrackerConfig, track_block
 
 __all__ = [
     "GaitWalk",
@@ -119,7 +119,12 @@ def label_walk(
 
 
 def walk_features(walk: GaitWalk, spec: FeatureSpec) -> np.ndarray:
-    """Predictors (N, F) of a walk (cached per spec)."""
+    """Predictors (N, F) of a walk (cached per spec).
+
+    :func:`fit_phase_model` and :func:`predict_walk` use it (and its cache) only for specs
+    with lags or low-passes; row-local specs are built for the rows they need (see
+    :func:`rows_features`), so a walk does not keep an (N, F) matrix per spec.
+    """
     key = ("X", spec)
     if key not in walk._cache:
         X, _ = build_features(
@@ -132,6 +137,36 @@ def walk_features(walk: GaitWalk, spec: FeatureSpec) -> np.ndarray:
         )
         walk._cache[key] = X
     return walk._cache[key]
+
+
+def rows_features(walk: GaitWalk, spec: FeatureSpec, rows: slice | np.ndarray) -> np.ndarray:
+    """Predictors of some rows of a walk: ``walk_features(walk, spec)[rows]``.
+
+    For a row-local spec (no lags, no low-passes: :attr:`FeatureSpec.row_local`) only those
+    rows are built, so memory follows the rows asked for, not the walk; otherwise the whole
+    walk's (cached) matrix is built and indexed.
+
+    Parameters
+    ----------
+    rows : slice or ndarray of int
+        Rows of the walk (a slice or indices; a boolean mask works too).
+
+    Returns
+    -------
+    X : ndarray, shape (n, F)
+    """
+    if not spec.row_local:
+        return walk_features(walk, spec)[rows]
+    quat = walk.quat_xyzw
+    X, _ = build_features(
+        walk.stamp_ns[rows],
+        walk.gyro_rad_s[rows],
+        walk.accel_m_s2[rows],
+        quat_xyzw=None if quat is None or not spec.uses_orientation else quat[rows],
+        ground=walk.ground,
+        features=spec,
+    )
+    return X
 
 
 def _nominal_rate(walks: Sequence[GaitWalk]) -> float:
@@ -174,16 +209,26 @@ def fit_phase_model(
     n_strides = n_excluded = 0
     for i, w in enumerate(walks):
         _, labels = label_walk(w, config)
-        X = walk_features(w, spec)
-        m = labels.valid & np.all(np.isfinite(X), axis=1)
+        m = labels.valid
         if rows is not None:
             m &= rows[i]
-        Xs.append(X[m])
-        ys.append(labels.phase[m])
+        # Predictors of the allowed rows only (not the walk's whole matrix), then the rows
+        # where one is not defined (before the first plane) are dropped.
+        idx = np.flatnonzero(m)
+        del m
+        X = rows_features(w, spec, idx)
+        fin = np.all(np.isfinite(X), axis=1)
+        if not fin.all():
+            X, idx = X[fin], idx[fin]
+        Xs.append(X)
+        ys.append(labels.phase[idx])
+        del X, idx, fin
         n_strides += int(labels.stride_ok.sum())
         n_excluded += labels.n_excluded
-    X = np.concatenate(Xs)
-    y = np.concatenate(ys)
+    # One walk: its rows as they are (a concatenated copy would double the training matrix).
+    X = Xs[0] if len(Xs) == 1 else np.concatenate(Xs)
+    y = ys[0] if len(ys) == 1 else np.concatenate(ys)
+    del Xs, ys
     if X.shape[0] < 10 * X.shape[1]:
         raise InputError(
             f"too few labelled samples ({X.shape[0]}) for {X.shape[1]} features: "
@@ -219,23 +264,56 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
                 "%s: IMU rate %.1f Hz differs from the model's %.1f Hz; its lags are off in time",
                 walk.name, rate, model.features.rate_hz,
             )  # fmt: skip
-    X = walk_features(walk, model.features)
-    P = np.full((X.shape[0], 2), np.nan)
-    ok = np.all(np.isfinite(X), axis=1)
-    # Row blocks: the regression is row by row, and the standardised copies of a whole
-    # walk's predictors grow with its length.
-    for b0 in range(0, X.shape[0], _PREDICT_BLOCK):
+    n = walk.stamp_ns.size
+    spec = model.features
+    tracking = track and model.tracker is not None
+    raw = np.full(n, np.nan)
+    if tracking:
+        phase, f = np.full(n, np.nan), np.full(n, np.nan)
+        tracker = PhaseTracker(model.tracker)
+        t0 = int(walk.stamp_ns[0]) if n else 0
+    # Row blocks, each from its predictors to its tracked phase: the regression is row by
+    # row and the tracker carries its state across blocks, so only the outputs grow with
+    # the walk (the predictors, their standardised copies and the phasors do not).
+    for b0 in range(0, n, _PREDICT_BLOCK):
         sl = slice(b0, b0 + _PREDICT_BLOCK)
-        okb = ok[sl]
-        if okb.any():
-            P[sl][okb] = model.predict_phasor(X[sl][okb])
-    raw = np.full(X.shape[0], np.nan)
-    raw[ok] = phasor_to_phase(P[ok])
-    if track and model.tracker is not None:
-        phase, f = track_phase(walk.stamp_ns, P, model.tracker)
-    else:
-        phase, f = raw, np.full(raw.shape, np.nan)
+        X = rows_features(walk, spec, sl)
+        ok = np.all(np.isfinite(X), axis=1)
+        P = np.full((X.shape[0], 2), np.nan)
+        if ok.any():
+            P[ok] = model.predict_phasor(X[ok])
+            raw[sl][ok] = phasor_to_phase(P[ok])
+        if tracking:
+            t_s = (np.asarray(walk.stamp_ns[sl], dtype=np.int64) - t0) / 1e9
+            track_block(tracker, t_s, P, phase[sl], f[sl])
+    if not tracking:
+        phase, f = raw, np.full(n, np.nan)
     return {"raw_phase": raw, "phase": phase, "cadence_hz": f}
+
+
+def predict_rows_raw(model: PhaseModel, walk: GaitWalk, rows: np.ndarray) -> np.ndarray:
+    """Raw (untracked) phase at some rows of a walk: ``predict_walk(model, walk,
+    track=False)["raw_phase"][rows]``, computed for those rows only (block by block).
+
+    Parameters
+    ----------
+    rows : ndarray of int, shape (n,)
+        Row indices, increasing.
+
+    Returns
+    -------
+    raw_phase : ndarray, shape (n,)
+        Cycles in [0, 1); NaN where a predictor is not defined.
+    """
+    rows = np.asarray(rows, dtype=np.intp)
+    raw = np.full(rows.size, np.nan)
+    for b0 in range(0, rows.size, _PREDICT_BLOCK):
+        sl = slice(b0, b0 + _PREDICT_BLOCK)
+        X = rows_features(walk, model.features, rows[sl])
+        ok = np.all(np.isfinite(X), axis=1)
+        if ok.any():
+            raw[sl][ok] = phasor_to_phase(model.predict_phasor(X[ok]))
+    return raw
 
 
 @dataclass
@@ -281,6 +359,37 @@ class ProtocolResult:
 def _blocks(n: int, n_blocks: int) -> list[tuple[int, int]]:
     edges = np.linspace(0, n, n_blocks + 1).astype(int)
     return list(zip(edges[:-1].tolist(), edges[1:].tolist(), strict=True))
+
+
+def _thesis_split(
+    walks: Sequence[GaitWalk], config: GaitConfig, random_state: int
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per-walk masks (N,) of the thesis protocol's random 60% training / 30% test samples,
+    drawn from the labelled samples of all walks pooled."""
+    rng = np.random.default_rng(random_state)
+    masks = []
+    for w in walks:
+        _, labels = label_walk(w, config)
+        masks.append(labels.valid)
+    n_total = int(sum(m.sum() for m in masks))
+    order = rng.permutation(n_total)
+    n_train = round(0.6 * n_total)
+    n_test = round(0.3 * n_total)
+    is_train = np.zeros(n_total, bool)
+    is_train[order[:n_train]] = True
+    is_test = np.zeros(n_total, bool)
+    is_test[order[n_train : n_train + n_test]] = True
+    rows_train, rows_test, k = [], [], 0
+    for m in masks:
+        idx = np.flatnonzero(m)
+        tr = np.zeros(m.size, bool)
+        te = np.zeros(m.size, bool)
+        tr[idx] = is_train[k : k + idx.size]
+        te[idx] = is_test[k : k + idx.size]
+        k += idx.size
+        rows_train.append(tr)
+        rows_test.append(te)
+    return rows_train, rows_test
 
 
 def run_protocol(
@@ -333,36 +442,16 @@ def run_protocol(
                 "n_false": int(sum(r["n_false"] for r in errs)),
             }
     if protocol == "thesis":
-        rng = np.random.default_rng(random_state)
-        masks = []
-        for w in all_w:
-            _, labels = label_walk(w, config)
-            masks.append(labels.valid)
-        n_total = int(sum(m.sum() for m in masks))
-        order = rng.permutation(n_total)
-        n_train = round(0.6 * n_total)
-        n_test = round(0.3 * n_total)
-        is_train = np.zeros(n_total, bool)
-        is_train[order[:n_train]] = True
-        is_test = np.zeros(n_total, bool)
-        is_test[order[n_train : n_train + n_test]] = True
-        rows_train, rows_test, k = [], [], 0
-        for m in masks:
-            idx = np.flatnonzero(m)
-            tr = np.zeros(m.size, bool)
-            te = np.zeros(m.size, bool)
-            tr[idx] = is_train[k : k + idx.size]
-            te[idx] = is_test[k : k + idx.size]
-            k += idx.size
-            rows_train.append(tr)
-            rows_test.append(te)
+        rows_train, rows_test = _thesis_split(all_w, config, random_state)
         model = fit(all_w, rows_train)
+        del rows_train
         y, p = [], []
         for w, te in zip(all_w, rows_test, strict=True):
             _, labels = label_walk(w, config)
-            pred = predict_walk(model, w, track=False)
-            y.append(labels.phase[te])
-            p.append(pred["raw_phase"][te])
+            # The test rows only: a row's raw phase does not depend on the others.
+            idx = np.flatnonzero(te)
+            y.append(labels.phase[idx])
+            p.append(predict_rows_raw(model, w, idx))
         errors, e = evaluate_phase(np.concatenate(y), np.concatenate(p))
         return ProtocolResult("thesis", errors, errors, e, {}, timing, [])
     # honest
