@@ -67,8 +67,13 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
         written.append(name)
 
     if has_phase and run.fsr is not None:
+        from vdga.pipeline._gait_stage import fsr_voltage_at
+
+        # The voltage at the gait rows, made here (the gait stage does not keep it).
+        voltage = fsr_voltage_at(run, g["phase_t"])
         fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
-        _band(ax, phase, g["voltage"], bins, "tab:orange", "FSR voltage (mean ± std)")
+        _band(ax, phase, voltage, bins, "tab:orange", "FSR voltage (mean ± std)")
+        del voltage
         ax.set(xlabel="gait cycle [%]", ylabel="voltage [V]", xlim=(0, 100),
                title=f"Fig. 26 — FSR across the gait cycle ({title})")  # fmt: skip
         ax.legend(loc="upper right")

@@ -48,18 +48,26 @@ def _ground_series(run: _Run):
         return None
     t = fr["stamp_ns"]
     keep = np.concatenate([[True], np.diff(t) > 0])
+    # Usually every frame is kept: then the series are the run's own columns, not copies.
+    sel = slice(None) if keep.all() else keep
     return GroundSeries.from_camera_stamps(
-        t[keep],
-        fr["normal_c"][keep],
-        fr["height_m"][keep],
+        t[sel],
+        fr["normal_c"][sel],
+        fr["height_m"][sel],
         timeshift_cam_imu_s=run.mount.timeshift_cam_imu_s if run.mount else 0.0,
-        normal_w=fr["normal_w"][keep],
+        normal_w=fr["normal_w"][sel],
     )
 
 
 def run_gait(run: _Run) -> dict[str, Any]:
-    """Gait stage of one run; returns arrays for the figures and the ``gait`` summary."""
-    from vdga.gait import HeelStrikeDetector, label_phase
+    """Gait stage of one run; returns arrays for the figures and the ``gait`` summary.
+
+    Per-sample arrays are kept only where a later stage reads them (``phase_t``,
+    ``phase_ref``, ``phase_est``, ``frame_phase``); the rest of gait.csv's columns are made
+    block by block.
+    """
+    from vdga.gait import HeelStrikeDetector, label_phase, label_walk
+    from vdga.pipeline._phase_model import recording_walk
 
     cfg = run.config.gait
     imu, fsr = run.imu, run.fsr
@@ -96,16 +104,28 @@ def run_gait(run: _Run) -> dict[str, Any]:
     else:
         run.skip("gait.csv: no IMU and no FSR")
         return out
+    # The IMU rows as the gait area's walk: its labels (below) are the phase model's too.
+    walk = (
+        recording_walk(run, _ground_series(run) if run.frames.n else None, strikes)
+        if imu is not None
+        else None
+    )
     # The reference phase at the rows, and at the depth frames (for Figure 28).
     phase_ref = np.full(rows_t.shape, np.nan)
     labels = None
     if strikes is not None and strikes.size >= 2:
-        labels = label_phase(
-            rows_t,
-            strikes,
-            min_stride_s=cfg.min_stride_s,
-            max_stride_s=cfg.max_stride_s,
-            max_stride_ratio=cfg.max_stride_ratio,
+        # The same labels either way (label_walk labels the walk's IMU stamps from its
+        # heel_strike_ns with these settings).
+        labels = (
+            label_walk(walk, cfg)[1]
+            if walk is not None
+            else label_phase(
+                rows_t,
+                strikes,
+                min_stride_s=cfg.min_stride_s,
+                max_stride_s=cfg.max_stride_s,
+                max_stride_ratio=cfg.max_stride_ratio,
+            )
         )
         phase_ref = labels.phase
         stride_s = labels.stride_s[labels.stride_ok]
@@ -131,43 +151,59 @@ def run_gait(run: _Run) -> dict[str, Any]:
     out["phase_t"] = rows_t
     out["phase_ref"] = phase_ref
     out["labels"] = labels
-    voltage = (
-        np.interp(rows_t, fsr["t"], fsr["v"], left=np.nan, right=np.nan)
-        if fsr is not None
-        else np.full(rows_t.shape, np.nan)
-    )
-    out["voltage"] = voltage
-    strike_flag = np.zeros(rows_t.shape, dtype=np.int8)
-    if strikes is not None:
-        strike_flag[_nearest_rows(rows_t, strikes)] = 1
     _truth_gait(run, out, rows_t, strikes)
 
     phase_est = None
-    if imu is not None:
+    if walk is not None:
         from vdga.pipeline._phase_model import estimate_phase
 
-        phase_est = estimate_phase(run, out, _ground_series(run) if run.frames.n else None)
+        phase_est = estimate_phase(run, out, walk)
     out["phase_est"] = phase_est
+    # Only the phase model reads the labels (phase_ref is their phase).
+    del out["labels"], labels, walk
+    _write_gait_csv(run, rows_t, phase_ref, phase_est, strikes)
+    return out
 
-    # gait.csv: t on the camera clock (IMU and FSR stamps are shifted back by the timeshift).
-    t_s = (rows_t - run.shift_ns - run.t0_ns) / NS_PER_S
-    est = phase_est if phase_est is not None else np.full(rows_t.shape, np.nan)
+
+def fsr_voltage_at(run: _Run, rows_t: np.ndarray) -> np.ndarray:
+    """Heel FSR voltage (V) interpolated at some rows' stamps; NaN outside it or without FSR."""
+    fsr = run.fsr
+    if fsr is None:
+        return np.full(rows_t.shape, np.nan)
+    return np.interp(rows_t, fsr["t"], fsr["v"], left=np.nan, right=np.nan)
+
+
+def _write_gait_csv(
+    run: _Run,
+    rows_t: np.ndarray,
+    phase_ref: np.ndarray,
+    phase_est: np.ndarray | None,
+    strikes: np.ndarray | None,
+) -> None:
+    """gait.csv, block by block: the voltage, strike flag and time columns are made per block
+    (whole-walk arrays of them, and the strings of a whole walk's rows (~25 MB per 10
+    minutes), would grow with the recording)."""
+    struck = _nearest_rows(rows_t, strikes) if strikes is not None else np.zeros(0, dtype=int)
     with CsvTable(run.work / "gait.csv", GAIT_COLUMNS) as table:
-        # Formatted block by block: the strings of a whole walk's rows would take ~25 MB
-        # per 10 minutes.
         for i in range(0, rows_t.size, _CSV_BLOCK):
             sl = slice(i, i + _CSV_BLOCK)
+            rt = rows_t[sl]
+            # t on the camera clock (IMU and FSR stamps are shifted back by the timeshift).
+            t_s = (rt - run.shift_ns - run.t0_ns) / NS_PER_S
+            voltage = fsr_voltage_at(run, rt)
+            flag = np.zeros(rt.shape, dtype=np.int8)
+            flag[struck[(struck >= i) & (struck < i + rt.size)] - i] = 1
+            est = phase_est[sl] if phase_est is not None else np.full(rt.shape, np.nan)
             table.add_many(
                 [
                     (_fmt(a, 6), int(s), _fmt(v, 4), int(h), _fmt(p, 5), _fmt(e, 5))
                     for a, s, v, h, p, e in zip(
-                        t_s[sl].tolist(), rows_t[sl].tolist(), voltage[sl].tolist(),
-                        strike_flag[sl].tolist(), phase_ref[sl].tolist(), est[sl].tolist(),
+                        t_s.tolist(), rt.tolist(), voltage.tolist(), flag.tolist(),
+                        phase_ref[sl].tolist(), est.tolist(),
                         strict=False,
                     )
                 ]
             )  # fmt: skip
-    return out
 
 
 def _truth_gait(run: _Run, out: dict, rows_t: np.ndarray, strikes: np.ndarray | None) -> None:
@@ -185,10 +221,13 @@ def _truth_gait(run: _Run, out: dict, rows_t: np.ndarray, strikes: np.ndarray | 
     if truth.gait_phase is not None and np.isfinite(out["phase_ref"]).any():
         t_true, ph_true = truth.gait_phase
         t_true = np.asarray(t_true, dtype=np.int64)
-        j = np.clip(np.searchsorted(t_true, rows_t), 0, max(t_true.size - 1, 0))
-        close = np.abs(t_true[j] - rows_t) <= 5_000_000  # same sample within 5 ms
-        ref = np.where(close, np.asarray(ph_true, dtype=float)[j], np.nan)
-        out["phase_truth"] = ref
+        ph_true = np.asarray(ph_true, dtype=float)
+        ref = np.empty(rows_t.shape)
+        for i in range(0, rows_t.size, _CSV_BLOCK):  # block by block: bounded temporaries
+            rt = rows_t[i : i + _CSV_BLOCK]
+            j = np.clip(np.searchsorted(t_true, rt), 0, max(t_true.size - 1, 0))
+            close = np.abs(t_true[j] - rt) <= 5_000_000  # same sample within 5 ms
+            ref[i : i + rt.size] = np.where(close, ph_true[j], np.nan)
         try:
             err, _ = evaluate_phase(ref, out["phase_ref"])
         except VdgaError:

@@ -41,8 +41,12 @@ def thin_rows(rows: np.ndarray, max_rows: int = MAX_TRAIN_ROWS) -> tuple[np.ndar
     return out, k
 
 
-def _walk(run: _Run, ground, strikes):
-    """This recording's gait data as the gait area's GaitWalk (labelled from our strikes)."""
+def recording_walk(run: _Run, ground, strikes):
+    """This recording's gait data as the gait area's GaitWalk (labelled from our strikes).
+
+    Its arrays are the run's (views, no copies); ``label_walk(walk, run.config.gait)`` gives
+    the stage's phase labels, cached in the walk so the phase model reuses them.
+    """
     from vdga.gait import GaitWalk
 
     imu, fsr = run.imu, run.fsr
@@ -63,15 +67,21 @@ def _walk(run: _Run, ground, strikes):
 def _errors(phase_ref: np.ndarray, phase: np.ndarray, mask: np.ndarray):
     from vdga.gait import evaluate_phase
 
-    ref = np.where(mask, phase_ref, np.nan)
-    err, e = evaluate_phase(ref, phase)
+    # The masked rows only: the same errors as with NaN references elsewhere, without two
+    # more arrays as long as the walk.
+    idx = np.flatnonzero(mask)
+    err, e = evaluate_phase(phase_ref[idx], phase[idx])
     return err.as_percent(), e
 
 
-def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
-    """Phase estimate per IMU row (or None), metrics into ``out["summary"]``."""
+def estimate_phase(run: _Run, out: dict[str, Any], walk) -> np.ndarray | None:
+    """Phase estimate per IMU row (or None), metrics into ``out["summary"]``.
+
+    ``walk`` is :func:`recording_walk` of the run (its ``ground`` None without depth).
+    """
     from vdga.gait import load_model, predict_walk
 
+    ground = walk.ground
     summ = out["summary"]
     phase_ref = out["phase_ref"]
     labelled = np.isfinite(phase_ref)
@@ -84,7 +94,7 @@ def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
                 "and the recording has no ground estimates"
             )
             return None
-        phase = predict_walk(model, _walk(run, ground, out.get("heel_strikes_ns")))["phase"]
+        phase = predict_walk(model, walk)["phase"]
         info: dict[str, Any] = {"source": str(run.model_path), "features": spec.name}
         if labelled.any():
             try:
@@ -97,7 +107,7 @@ def estimate_phase(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     if not labelled.any():
         run.skip("phase estimate: no --gait-model and no phase labels to train one")
         return None
-    return _self_trained(run, out, ground)
+    return _self_trained(run, out, walk)
 
 
 def _thinned(fit, factors: list[int]):
@@ -113,7 +123,7 @@ def _thinned(fit, factors: list[int]):
     return thinned_fit
 
 
-def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
+def _self_trained(run: _Run, out: dict[str, Any], walk) -> np.ndarray | None:
     from functools import partial
 
     from vdga.gait import (
@@ -128,6 +138,7 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
 
     cfg = run.config
     pc = cfg.pipeline
+    ground = walk.ground
     summ = out["summary"]
     phase_ref = out["phase_ref"]
     labels = out["labels"]
@@ -136,6 +147,7 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     # Split in time: the first train_fraction of the labelled samples train, a gap, the rest test.
     tl = t[labelled]
     t_split = tl[min(int(pc.train_fraction * tl.size), tl.size - 1)]
+    del tl
     gap_ns = int(pc.train_gap_s * 1e9)
     train = labelled & (t < t_split)
     test = labelled & (t >= t_split + gap_ns)
@@ -156,7 +168,6 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
     wanted = ["imu"] + (["imu+ground"] if ground is not None else [])
     if main_name not in wanted:
         wanted.append(main_name)
-    walk = _walk(run, ground, out.get("heel_strikes_ns"))
     report: dict[str, Any] = {
         "protocol": "honest: the first part of the walk trains, the rest (after a gap) tests",
         "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2); "
@@ -196,21 +207,28 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
         try:
             model = fit([walk], [train])
             pred = predict_walk(model, walk)
+            del model
             phase = pred["raw_phase"]
             entry["honest_pct"], e = _errors(phase_ref, phase, test)
             errors_hist[name] = e
-            entry["honest_tracked_pct"], _ = _errors(phase_ref, pred["phase"], test)
+            entry["honest_tracked_pct"] = _errors(phase_ref, pred["phase"], test)[0]
         except VdgaError as exc:
             report["by_features"][name] = f"not computed: {exc}"
             continue
         if strikes is not None and strikes.size:
-            sel = t >= t_test0
+            # The IMU stamps increase (the run sorts them): the test part is a tail, as views.
+            sel = slice(int(np.searchsorted(t, t_test0, side="left")), None)
             hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t[-1])]
-            if hs.size and sel.sum() > 1:
+            if hs.size and t[sel].size > 1:
                 pr = evaluate_strike_prediction(
                     t[sel], pred["phase"][sel], pred["cadence_hz"][sel], hs
                 )
                 entry["next_strike_error_ms"] = {f"{h:g}s_before": v for h, v in pr.items()}
+        if name == main_name:
+            main_phase = phase
+        # Only the main phase column is kept: the thesis protocol's fit below is the stage's
+        # memory peak.
+        del pred, phase
         try:
             # The dissertation's protocol on the same walk (random 60/30 sample split).
             entry["thesis_pct"] = run_protocol(
@@ -219,8 +237,6 @@ def _self_trained(run: _Run, out: dict[str, Any], ground) -> np.ndarray | None:
         except VdgaError as exc:
             entry["thesis_pct"] = f"not computed: {exc}"
         report["by_features"][name] = entry
-        if name == main_name:
-            main_phase = phase
     report["phase_column"] = main_name if main_phase is not None else None
     if max(thinned, default=1) > 1:
         report["training_rows_thinned_every"] = max(thinned)
