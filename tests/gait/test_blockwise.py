@@ -45,13 +45,17 @@ SPECS = [
 @pytest.fixture(scope="module")
 def walk():
     w = synth_walk(duration_s=40.0, seed=3)
-    # The ground from 2 s on: the first rows have no ground predictors (NaN, no estimate).
+    # The ground from 2 s on (the first rows have no ground predictors: NaN, no estimate),
+    # no plane from 5 to 9 s and in scattered frames (the last known plane stands in).
     g = w.ground
     k = int(np.searchsorted(g.stamp_ns, w.stamp_ns[0] + 2_000_000_000))
-    ground = GroundSeries(g.stamp_ns[k:], g.normal_c[k:], g.height_m[k:], g.normal_c[k:])
+    t, n, h = g.stamp_ns[k:], g.normal_c[k:].copy(), g.height_m[k:].copy()
+    s = (t - w.stamp_ns[0]) / 1e9
+    n[(s > 5.0) & (s < 9.0)] = np.nan
+    h[np.random.default_rng(4).random(t.size) < 0.05] = np.nan
     return GaitWalk(
         w.name, w.stamp_ns, w.gyro_rad_s, w.accel_m_s2, w.quat_xyzw, w.fsr_stamp_ns, w.fsr_v,
-        ground, w.truth_phase, w.truth_heel_strike_ns,
+        GroundSeries(t, n, h, g.normal_c[k:]), w.truth_phase, w.truth_heel_strike_ns,
     )  # fmt: skip
 
 
@@ -62,7 +66,9 @@ def test_rows_features_equal_the_whole_walks_rows(walk, features):
     rng = np.random.default_rng(0)
     idx = np.sort(rng.choice(walk.stamp_ns.size, 700, replace=False))
     np.testing.assert_array_equal(rows_features(walk, spec, idx), whole[idx])
-    np.testing.assert_array_equal(rows_features(walk, spec, slice(123, 2000)), whole[123:2000])
+    # Blocks: from before the first plane, inside the 4 s without one, a single row.
+    for a, b in [(0, 150), (123, 2000), (650, 850), (700, 701), (3000, 4000)]:
+        np.testing.assert_array_equal(rows_features(walk, spec, slice(a, b)), whole[a:b])
     # Rows before the first plane have no ground predictors, in a block as in the walk.
     assert np.isnan(whole[0]).any() == spec.uses_ground
 

@@ -237,7 +237,18 @@ def _ground_at(ground: GroundSeries, group: str, t: np.ndarray, interp: str) -> 
     # A NaN value is missing (no plane, or, for the world normal, no IMU orientation at the
     # recording's ends): the latest known value stands in, as online.
     ok = ground.ok & np.all(np.isfinite(vals), axis=1)
-    gt, vals = ground.stamp_ns[ok], vals[ok]
+    stamps = ground.stamp_ns
+    if interp == "previous" and t.size and stamps.size:
+        # Only the frames that can be the latest known one at these instants: from the last
+        # known one at or before the first instant to the last frame at or before the last
+        # (a block of rows then copies a window of the series, not all of it).
+        j1 = int(np.searchsorted(stamps, t.max(), side="right"))
+        j0 = int(np.searchsorted(stamps, t.min(), side="right")) - 1
+        if j0 >= 0:
+            back = int(np.argmax(ok[j0::-1]))  # steps back to the last known frame
+            j0 = j0 - back if ok[j0 - back] else 0
+        stamps, vals, ok = stamps[max(j0, 0) : j1], vals[max(j0, 0) : j1], ok[max(j0, 0) : j1]
+    gt, vals = stamps[ok], vals[ok]
     out = np.full((t.size, vals.shape[1]), np.nan)
     if gt.size == 0:
         return out

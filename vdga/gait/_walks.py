@@ -170,8 +170,10 @@ def rows_features(walk: GaitWalk, spec: FeatureSpec, rows: slice | np.ndarray) -
 
 
 def _nominal_rate(walks: Sequence[GaitWalk]) -> float:
-    dt = np.concatenate([np.diff(w.stamp_ns) for w in walks]) / 1e9
-    return float(1.0 / np.median(dt))
+    diffs = [np.diff(w.stamp_ns) for w in walks]
+    dt = (diffs[0] if len(diffs) == 1 else np.concatenate(diffs)) / 1e9
+    del diffs
+    return float(1.0 / np.median(dt, overwrite_input=True))  # dt is ours: no sorted copy
 
 
 def fit_phase_model(
@@ -257,7 +259,7 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
         ``cadence_hz`` (N,, NaN without tracker).
     """
     if walk.stamp_ns.size > 10:
-        rate = 1e9 / np.median(np.diff(walk.stamp_ns))
+        rate = 1e9 / np.median(np.diff(walk.stamp_ns), overwrite_input=True)
         if abs(rate / model.features.rate_hz - 1.0) > 0.05:
             # Lags and low-passes are counted in samples of the training rate.
             logger.warning(
