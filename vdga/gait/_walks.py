@@ -474,10 +474,11 @@ def run_protocol(
     for train_walks, rows, test_w, block in folds:
         model = fit(train_walks, rows)
         _, labels = label_walk(test_w, config)
-        pred = predict_walk(model, test_w)
         sl = slice(None) if block is None else slice(*block)
-        if block is not None:
-            # Causal from the block's start: re-run the tracker on the block only.
+        if block is None:
+            pred = predict_walk(model, test_w)
+        else:
+            # Causal from the block's start: the block alone, as its own walk.
             sub = GaitWalk(
                 test_w.name, test_w.stamp_ns[sl], test_w.gyro_rad_s[sl], test_w.accel_m_s2[sl],
                 None if test_w.quat_xyzw is None else test_w.quat_xyzw[sl],
