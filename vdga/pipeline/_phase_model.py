@@ -69,8 +69,7 @@ def _errors(phase_ref: np.ndarray, phase: np.ndarray, mask: np.ndarray):
 
     # The masked rows only: the same errors as with NaN references elsewhere, without two
     # more arrays as long as the walk.
-    idx = np.flatnonzero(mask)
-    err, e = evaluate_phase(phase_ref[idx], phase[idx])
+    err, e = evaluate_phase(phase_ref[mask], phase[mask])
     return err.as_percent(), e
 
 
