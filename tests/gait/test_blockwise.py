@@ -164,3 +164,19 @@ def test_fit_on_allowed_rows_equals_a_fit_on_the_whole_walks_rows(walk):
     assert model.meta["n_samples"] == int(m.sum())
     np.testing.assert_array_equal(model.x_mean, ref.x_mean_)
     np.testing.assert_array_equal(model.layers[0]["W"], ref.coef_.T)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5])
+def test_fit_consuming_equals_fit_and_fit_leaves_its_input_alone(walk, alpha):
+    X = rows_features(walk, FeatureSpec.parse("imu+ground"), slice(300, None))
+    y = walk.truth_phase[300:]
+    X0 = X.copy()
+    ref = PhasorRegressor(alpha=alpha).fit(X, y)
+    np.testing.assert_array_equal(X, X0)  # the public fit copies
+    got = PhasorRegressor(alpha=alpha)._fit_consuming(X, y)
+    assert not np.array_equal(X, X0)  # standardised in place: the copy it spares
+    np.testing.assert_array_equal(got.coef_, ref.coef_)
+    np.testing.assert_array_equal(got.intercept_, ref.intercept_)
+    np.testing.assert_array_equal(got.x_scale_, ref.x_scale_)
+    err, _ = evaluate_phase(y, got.predict(X0))
+    assert err.rmse < 0.1  # and it is a fit: X_b predicts the phase

@@ -79,6 +79,11 @@ class BasePhaseRegressor(RegressorMixin, Estimator):
     def to_arrays(self) -> dict:
         raise NotImplementedError
 
+    def _fit_consuming(self, X, y) -> BasePhaseRegressor:
+        """``fit`` on a training matrix the caller gives up: it may be overwritten (a
+        regressor that standardises it in place spares a copy of it). By default, ``fit``."""
+        return self.fit(X, y)
+
 
 class PhasorRegressor(BasePhaseRegressor):
     """Least squares on the phasor (dissertation 7.2.2): each of cos 2 pi phi and sin 2 pi phi
@@ -105,6 +110,13 @@ class PhasorRegressor(BasePhaseRegressor):
 
     def fit(self, X, y) -> PhasorRegressor:
         """Fit on predictors X (N, F) and phases y (N,) in [0, 1)."""
+        return self._fit(X, y, overwrite_x=False)
+
+    def _fit_consuming(self, X, y) -> PhasorRegressor:
+        # Standardised in place: the same numbers with one training matrix less.
+        return self._fit(X, y, overwrite_x=True)
+
+    def _fit(self, X, y, *, overwrite_x: bool) -> PhasorRegressor:
         from sklearn.linear_model import LinearRegression, Ridge
         from sklearn.preprocessing import StandardScaler
 
@@ -112,7 +124,7 @@ class PhasorRegressor(BasePhaseRegressor):
         if not self.alpha >= 0:
             raise InputError(f"alpha must be >= 0, got {self.alpha!r}")
         sc = StandardScaler().fit(X)
-        Z = sc.transform(X)
+        Z = sc.transform(X, copy=not overwrite_x)
         # Z is ours: centred in place rather than copied once more (same numbers, one
         # training matrix less at the fit's peak).
         lin = (

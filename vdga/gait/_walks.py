@@ -236,10 +236,13 @@ def fit_phase_model(
             f"too few labelled samples ({X.shape[0]}) for {X.shape[1]} features: "
             "need longer walks or detected heel strikes (check --fsr-threshold)"
         )
-    reg = clone(regressor).fit(X, y)
+    n_samples = int(X.shape[0])
+    # X is this function's own copy of the rows: the regressor may overwrite it.
+    reg = clone(regressor)._fit_consuming(X, y)
+    del X, y
     meta = {
         "walks": [w.name for w in walks],
-        "n_samples": int(X.shape[0]),
+        "n_samples": n_samples,
         "n_strides": n_strides,
         "n_strides_excluded": n_excluded,
         "regressor_class": type(regressor).__name__,
