@@ -75,24 +75,29 @@ def _integrate_blocks(gyro_rad_s: np.ndarray, dt_s: np.ndarray, bias: np.ndarray
     return out
 
 
-def _drift_free_mean_rotation(R: Rotation, i0: int, Q: np.ndarray) -> Rotation:
-    """Mean of ``D(k) = R(i0 + k) Q(k)^-1`` (scipy's quaternion mean: the main eigenvector
-    of the summed outer products), accumulated block by block."""
+def _drift_free_mean_rotation(qm: np.ndarray, i0: int, Q: np.ndarray) -> Rotation:
+    """Mean of ``D(k) = R(i0 + k) Q(k)^-1`` (``R``: the quaternions ``qm``; scipy's quaternion
+    mean: the main eigenvector of the summed outer products), accumulated block by block."""
     K = np.zeros((4, 4))
     for k0 in range(0, Q.shape[0], _BLOCK):
         k1 = min(Q.shape[0], k0 + _BLOCK)
-        d = (R[i0 + k0 : i0 + k1] * Rotation.from_quat(Q[k0:k1]).inv()).as_quat()
+        R = Rotation.from_quat(qm[i0 + k0 : i0 + k1])
+        d = (R * Rotation.from_quat(Q[k0:k1]).inv()).as_quat()
         K += d.T @ d
     return Rotation.from_quat(np.linalg.eigh(K)[1][:, -1])
 
 
-def _residual_rotvecs(R: Rotation, i0: int, Q: np.ndarray, C: Rotation) -> np.ndarray:
-    """``log(C^-1 R(i0 + k) Q(k)^-1)`` (M, 3), block by block."""
-    r = np.empty((Q.shape[0], 3))
+def _residual_rotvecs(
+    qm: np.ndarray, i0: int, Q: np.ndarray, C: Rotation, out: np.ndarray | None = None
+) -> np.ndarray:
+    """``log(C^-1 R(i0 + k) Q(k)^-1)`` (M, 3) (``R``: the quaternions ``qm``), block by
+    block, into ``out`` when given."""
+    r = np.empty((Q.shape[0], 3)) if out is None else out
     Ci = C.inv()
     for k0 in range(0, Q.shape[0], _BLOCK):
         k1 = min(Q.shape[0], k0 + _BLOCK)
-        r[k0:k1] = (Ci * R[i0 + k0 : i0 + k1] * Rotation.from_quat(Q[k0:k1]).inv()).as_rotvec()
+        R = Rotation.from_quat(qm[i0 + k0 : i0 + k1])
+        r[k0:k1] = (Ci * R * Rotation.from_quat(Q[k0:k1]).inv()).as_rotvec()
     return r
 
 
@@ -240,9 +245,11 @@ class GyroOrientationSmoother(Estimator):
         # The usual series (increasing stamps, every quaternion valid) is used as given: the
         # sorted copies of a whole series would only repeat it.
         as_given = bool(q_ok.all()) and bool(np.all(np.diff(t_in) > 0))
+        # The measured R_WS as the given quaternions (rows normalised by each block's
+        # Rotation.from_quat): a whole series' Rotation would be another copy of it.
         if as_given:
             t, w, gok = t_in, w_in, w_ok
-            R = Rotation.from_quat(q_in)
+            qm = q_in
         else:
             order = np.argsort(t_in, kind="stable")
             order = order[q_ok[order]]
@@ -250,7 +257,7 @@ class GyroOrientationSmoother(Estimator):
             idx = order[first]
             del order, first
             t, w, gok = t_in[idx], w_in[idx], w_ok[idx]
-            R = Rotation.from_quat(q_in[idx])
+            qm = q_in[idx]
             del idx
         m = t.size
         t_s = (t - t[0]) / NS_PER_S
@@ -271,21 +278,22 @@ class GyroOrientationSmoother(Estimator):
             step = Rotation.from_rotvec(
                 0.5 * (w_f[:-1] + w_f[1:]) * np.where(brk, 0.0, dt)[:, None]
             )
-            R_s, cnt = self._offset_mean(R, step, seg, t_s, gok, half, n_off)
+            R_s, cnt = self._offset_mean(Rotation.from_quat(qm), step, seg, t_s, gok, half, n_off)
             quat_s = R_s.as_quat()
             del R_s, step
         else:
-            quat_s, cnt, bias = self._drift_free_mean(R, w_f, dt, seg, t_s, gok, half)
+            quat_s, cnt, bias = self._drift_free_mean(qm, w_f, dt, seg, t_s, gok, half)
         done = (cnt >= self.min_samples) & gok
-        # Kept as measured where not smoothed; the correction's angle; block by block.
-        q_s = np.empty((m, 4))
+        # Kept as measured where not smoothed; the correction's angle; block by block, the
+        # result written over quat_s (each block reads only its own rows).
         corr = np.empty(m)
         for k0 in range(0, m, _BLOCK):
             sl = slice(k0, k0 + _BLOCK)
-            R_m = R[sl]
+            R_m = Rotation.from_quat(qm[sl])
             R_b = Rotation.from_quat(np.where(done[sl, None], quat_s[sl], R_m.as_quat()))
-            q_s[sl] = R_b.as_quat(canonical=True)
+            quat_s[sl] = R_b.as_quat(canonical=True)
             corr[sl] = np.degrees((R_m.inv() * R_b).magnitude())
+        q_s = quat_s
         del quat_s
 
         if as_given:
@@ -336,7 +344,7 @@ class GyroOrientationSmoother(Estimator):
                 cnt[ok] += 1
         return R * Rotation.from_rotvec(acc / cnt[:, None]), cnt
 
-    def _drift_free_mean(self, R, w, dt, seg, t_s, gok, half):
+    def _drift_free_mean(self, qm, w, dt, seg, t_s, gok, half):
         """Long window (and/or gyro-bias fit), per segment: the drift-free series
         ``D(k) = R(k) Q(k)^-1`` (``Q`` the gyro-integrated rotation from the segment's start)
         is constant for a perfect fusion and gyro; its windowed mean (rotation vectors
@@ -344,8 +352,10 @@ class GyroOrientationSmoother(Estimator):
         Every pass over a segment goes block by block of samples (``Q`` kept as quaternions),
         so the transient memory does not grow with the segment's length.
         Returns (quaternions (M, 4), count (M), sample-weighted mean fitted bias (3,))."""
-        m = len(R)
-        quat = R.as_quat()
+        m = len(qm)
+        quat = np.empty((m, 4))
+        for k0 in range(0, m, _BLOCK):  # the measured orientation where nothing is smoothed
+            quat[k0 : k0 + _BLOCK] = Rotation.from_quat(qm[k0 : k0 + _BLOCK]).as_quat()
         cnt = np.ones(m)
         biases, weights = [], []
         for s in range(int(seg[-1]) + 1):  # one pass per segment (gaps are rare)
@@ -358,24 +368,26 @@ class GyroOrientationSmoother(Estimator):
             fit = self.gyro_bias == "fit" and ts[-1] - ts[0] >= _MIN_BIAS_SPAN_S
             for _ in range(3 if fit else 1):
                 Q = _integrate_blocks(ws, dts, b)
-                C = _drift_free_mean_rotation(R, i0, Q)
+                C = _drift_free_mean_rotation(qm, i0, Q)
                 if not fit:
                     break
                 # A bias change db turns D(k) into ~ D(k) exp(A(k) db) with
                 # A(k) = sum_{i<k} Q(i) dt_i (3x3): linear least squares for a constant
                 # c and db making C^-1 D(k) exp(A(k) db) ~ exp(c) for every k.
-                r = _residual_rotvecs(R, i0, Q, C)
+                r = _residual_rotvecs(qm, i0, Q, C)
                 sol = _bias_step(Q, dts, r)
                 del r
                 b = b + sol[3:]
             if fit:
                 Q = _integrate_blocks(ws, dts, b)
-                C = _drift_free_mean_rotation(R, i0, Q)
+                C = _drift_free_mean_rotation(qm, i0, Q)
                 biases.append(b)
                 weights.append(ts.size)
-            r = _residual_rotvecs(R, i0, Q, C)
-            cs = np.concatenate([np.zeros((1, 3)), np.cumsum(r, axis=0)])
-            del r
+            # The residuals' cumulative sums, computed in place of the residuals.
+            cs = np.empty((ts.size + 1, 3))
+            cs[0] = 0.0
+            _residual_rotvecs(qm, i0, Q, C, out=cs[1:])
+            np.cumsum(cs[1:], axis=0, out=cs[1:])
             for k0 in range(0, ts.size, _BLOCK):
                 k1 = min(ts.size, k0 + _BLOCK)
                 lo = np.searchsorted(ts, ts[k0:k1] - half - 1e-9, side="left")

@@ -208,7 +208,10 @@ def _filtered_hat_basis(
 
     n, nk = t_s.size, knots_s.size
     L = _WindowedLowpass(n, half, sigma, step)
-    rows, cols, vals = [], [], []
+    # Built as CSC directly: each block's columns share one contiguous run of rows, so a
+    # column is (its rows, its values) and the columns come in order (no COO triplets and
+    # conversion, which took ~3x the matrix).
+    indices, data, col_len = [], [], []
     for c0 in range(0, nk, _KNOT_BLOCK):
         c1 = min(nk, c0 + _KNOT_BLOCK)
         # Samples where the block's hats are nonzero, widened by the filter's reach.
@@ -217,13 +220,14 @@ def _filtered_hat_basis(
         w0, w1 = max(i0 - L.margin, 0), min(i1 + L.margin, n)
         w0 = -(-w0 // step) * step  # first decimated row at or after w0
         y = L(_hat_basis(t_s[w0:w1], knots_s, slice(c0, c1)), w0, w1)[::step]
-        r = np.arange(w0 // step, w0 // step + y.shape[0])
-        rows.append(np.repeat(r, c1 - c0))
-        cols.append(np.tile(np.arange(c0, c1), r.size))
-        vals.append(y.reshape(-1))
+        r = np.arange(w0 // step, w0 // step + y.shape[0], dtype=np.int32)
+        indices.append(np.tile(r, c1 - c0))
+        data.append(y.T.reshape(-1))
+        col_len.extend([r.size] * (c1 - c0))
     nz = len(range(0, n, step))
+    indptr = np.concatenate([[0], np.cumsum(col_len)]).astype(np.int64)
     return sparse.csc_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nz, nk)
+        (np.concatenate(data), np.concatenate(indices), indptr), shape=(nz, nk)
     )
 
 
