@@ -52,14 +52,15 @@ if mode == "process":
     def _mark(name):
         fn = getattr(P._Run, name)
         def wrapped(self, *a, **k):
-            prev, stage[0] = stage[0], name.strip("_")
+            stage[0] = name.strip("_")
             try:
                 return fn(self, *a, **k)
             finally:
-                stage[0] = prev
+                stage[0] = "between stages"
         setattr(P._Run, name, wrapped)
-    for _name in ("_pass", "_tilt_correction", "_write_ground_csv", "_gait", "_log_series",
-                  "_close_viz", "_metrics", "_figures", "_write_summary"):
+    for _name in ("_pass", "_finish_imu", "_finish_fsr", "_tilt_correction",
+                  "_write_ground_csv", "_gait", "_log_series", "_close_viz", "_metrics",
+                  "_figures", "_write_summary"):
         _mark(_name)
     threading.Thread(target=_sample, daemon=True).start()
     from vdga.config import VdgaConfig
