@@ -192,3 +192,54 @@ def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, 
         want = "up_to_date" if name in published else "done"
         assert rows[f"{name}.bag"] == want, rows
         assert read_marker(out / name) is not None
+
+
+def _spawned_workers(parent_pid: int) -> list[int]:
+    """Pids of the multiprocessing workers (spawn) whose parent is ``parent_pid``."""
+    import os
+
+    pids = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline", "rb") as f:
+                cmd = f.read()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == parent_pid and b"spawn_main" in cmd and b"resource_tracker" not in cmd:
+            pids.append(int(d))
+    return pids
+
+
+def test_a_worker_killed_by_someone_else_fails_only_its_task_not_the_study(tmp_path):
+    """SIGTERM to one worker from outside (an OOM killer, an administrator) is not a Ctrl-C:
+    the study goes on, the task is retried alone, every recording ends done, exit 0."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = tmp_path / "study"
+    study.mkdir()
+    for i in range(3):
+        write_walk(study / f"w{i}.bag", Walk(duration_s=30.0, fps=20.0))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "vdga", "process", str(study), "--out", str(out), "--jobs",
+           "2", "--no-rrd", "--json"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not any(out.glob("*/.partial-*")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    workers = _spawned_workers(proc.pid)
+    assert workers and proc.poll() is None
+    os.kill(workers[0], signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "interrupted" not in err
+    with open(out / "study.csv", newline="") as f:
+        rows = {r["recording"].rsplit("/", 1)[-1]: r["status"] for r in csv.DictReader(f)}
+    assert rows == {f"w{i}.bag": "done" for i in range(3)}, rows

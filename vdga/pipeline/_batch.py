@@ -272,27 +272,36 @@ _STARTED = None
 
 _IN_TASK = False
 _STOPPED = False
+_STOPPING = None  # the parent's shared flag: set before it stops the workers
 
 
 def _stop(signum, frame) -> None:
-    """A pool worker's SIGTERM from the parent: stop the running recording (its outputs are
-    not published, OutputFolder removes the partial folder) and start no other (the pool
-    may already have queued one to this worker). Once only, so that the cleanup itself is
-    not interrupted."""
+    """A pool worker's SIGTERM.
+
+    From the parent (its shared flag set: Ctrl-C): stop the running recording (its outputs
+    are not published, OutputFolder removes the partial folder) and start no other (the pool
+    may already have queued one to this worker); once only, so that the cleanup itself is not
+    interrupted. From anything else (an OOM killer, an administrator): die of it as before, so
+    the pool's recovery reports this recording and the study goes on.
+    """
     import signal
 
     global _STOPPED
+    if _STOPPING is None or not _STOPPING.value:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _STOPPED = True
     if _IN_TASK:
         raise KeyboardInterrupt
 
 
-def _pool_init(started) -> None:
+def _pool_init(started, stopping) -> None:
     import signal
 
-    global _STARTED
-    _STARTED = started
+    global _STARTED, _STOPPING
+    _STARTED, _STOPPING = started, stopping
     # Ctrl-C is the parent's to handle: it stops the workers with one SIGTERM each (below),
     # whether the SIGINT reached the whole process group (a terminal) or only the parent
     # (kill -INT, a job scheduler), and a worker never sees two interrupts.
@@ -302,26 +311,39 @@ def _pool_init(started) -> None:
 
 def _pool_task(i: int, task: RecordingTask) -> dict:
     global _IN_TASK
-    # A store into shared memory: visible to the parent even when this worker dies right
-    # after it, and it never blocks (a queue read only after the pool ends would fill its
-    # pipe after a few thousand notes and stall every worker).
-    if _STOPPED:
-        raise KeyboardInterrupt
-    _STARTED[i] = 1
+    # In the task before the check: a stop arriving in between then interrupts the task
+    # instead of only setting the flag.
     _IN_TASK = True
     try:
+        if _STOPPED:
+            raise KeyboardInterrupt
+        # A store into shared memory: visible to the parent even when this worker dies
+        # right after it, and it never blocks (a queue read only after the pool ends would
+        # fill its pipe after a few thousand notes and stall every worker).
+        _STARTED[i] = 1
         return run_task(task)
     finally:
         _IN_TASK = False
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """SIGTERM to each live worker of ``pool`` (see :func:`_stop`)."""
+#: Seconds a stopped worker has to clean up before it is killed.
+_STOP_GRACE_S = 20.0
+
+
+def _stop_workers(pool: ProcessPoolExecutor, stopping) -> None:
+    """Stop every live worker of ``pool``: one SIGTERM each (see :func:`_stop`), then SIGKILL
+    for any still alive after :data:`_STOP_GRACE_S` (stuck in a long C call)."""
+    stopping.value = 1
     # The executor has no public handle on its processes; _processes is the stable
     # attribute (Python 3.8-3.13) and is read only here.
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+    procs = [p for p in (getattr(pool, "_processes", None) or {}).values() if p.is_alive()]
+    for proc in procs:
+        proc.terminate()
+    deadline = time.monotonic() + _STOP_GRACE_S
+    for proc in procs:
+        proc.join(max(deadline - time.monotonic(), 0.0))
         if proc.is_alive():
-            proc.terminate()
+            proc.kill()
 
 
 def _died_row(task: RecordingTask, exitcode: int | None, seconds: float) -> dict:
@@ -392,13 +414,14 @@ def _run_pool(tasks: list[RecordingTask], jobs: int, on_row: Callable[[int, dict
         # Unsynchronised: each byte has one writer (the worker running that task) and the
         # parent reads them only once the pool has shut down.
         started_flags = ctx.RawArray("b", len(tasks))
+        stopping = ctx.RawValue("b", 0)
         broken: list[int] = []
         with ProcessPoolExecutor(
             max_workers=min(jobs, len(todo)), mp_context=ctx,
-            initializer=_pool_init, initargs=(started_flags,),
+            initializer=_pool_init, initargs=(started_flags, stopping),
         ) as pool:  # fmt: skip
-            futures = {pool.submit(_pool_task, i, tasks[i]): i for i in todo}
             try:
+                futures = {pool.submit(_pool_task, i, tasks[i]): i for i in todo}
                 for fut in as_completed(futures):
                     i = futures[fut]
                     try:
@@ -408,7 +431,7 @@ def _run_pool(tasks: list[RecordingTask], jobs: int, on_row: Callable[[int, dict
                         continue
                     on_row(i, row)
             except KeyboardInterrupt:
-                _stop_workers(pool)
+                _stop_workers(pool, stopping)
                 pool.shutdown(wait=True, cancel_futures=True)
                 raise
         if not broken:
