@@ -19,6 +19,14 @@ def test_wrap_to_half_open_interval():
     assert np.all((e >= -0.5) & (e < 0.5))
 
 
+def test_wrap_scalars_and_leaves_its_inputs_alone():
+    assert float(wrap_phase_error(0.9, 0.1)) == pytest.approx(-0.2, abs=1e-12)
+    assert float(wrap_phase_error(0.1, 0.9)) == pytest.approx(0.2, abs=1e-12)
+    pred, true = np.array([0.95, 0.2]), np.array([0.05, 0.1])
+    np.testing.assert_allclose(wrap_phase_error(pred, true), [-0.1, 0.1], atol=1e-12)
+    np.testing.assert_array_equal(pred, [0.95, 0.2])  # the in-place steps work on a copy
+
+
 def test_summary_of_known_errors():
     rng = np.random.default_rng(0)
     y = rng.uniform(0, 1, 20000)

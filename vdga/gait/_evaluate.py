@@ -24,6 +24,8 @@ def wrap_phase_error(phase_pred: np.ndarray, phase_true: np.ndarray) -> np.ndarr
     """Cyclic error pred - true wrapped to [-0.5, 0.5) cycles (dissertation 7.2.2: an error of
     99% is -1%)."""
     d = np.asarray(phase_pred, dtype=np.float64) - np.asarray(phase_true, dtype=np.float64)
+    if d.ndim == 0:  # scalars: numpy's in-place operations need an array
+        return (d + 0.5) % 1.0 - 0.5
     # In place: (d + 0.5) % 1.0 - 0.5 without two more temporaries as long as d.
     d += 0.5
     np.remainder(d, 1.0, out=d)
