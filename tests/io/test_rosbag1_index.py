@@ -7,6 +7,7 @@ import pytest
 from rosbags.rosbag1 import Reader, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from vdga._errors import RecordingError
 from vdga.io import open_recording
 from vdga.io._rosbag1 import CompactReader1
 
@@ -81,7 +82,7 @@ def test_release_index_keeps_the_other_topics_and_refuses_the_released(bag):
         assert all(v[0].size == 0 for k, v in reader._idx.items() if k not in kept)
         assert [(t, n) for t, n, _ in rec.messages(["/b"])] == before
         assert rec.topics == counts
-        with pytest.raises(RuntimeError, match="released"):
+        with pytest.raises(RecordingError, match="released"):
             next(rec.messages(["/a"]))
 
 

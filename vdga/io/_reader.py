@@ -369,8 +369,10 @@ class Recording:
         reader = self._check_open()
         wanted = set(topics)
         if wanted & self._released:
-            raise RuntimeError(
-                f"{self.path}: the index of {sorted(wanted & self._released)} was released"
+            raise RecordingError(
+                self.path,
+                f"the index of {sorted(wanted & self._released)} was released "
+                "(Recording.release_index); reopen the recording to read them",
             )
         conns = [c for c in reader.connections if c.topic in wanted]
         if not conns:
