@@ -6,7 +6,7 @@ with peak memory < 500 MB whatever its length, measured on a 10-minute recording
 
 Each measurement runs in a fresh child process pinned to one CPU (``sched_setaffinity``) with
 the numeric libraries limited to one thread; the child reports its own peak RSS
-(``getrusage``). In the same run, on the same core, two baselines are measured: the decode
+(``getrusage``, in MiB = 2**20 bytes; 500 MB = 477 MiB). In the same run, on the same core, two baselines are measured: the decode
 floor (reading the depth frames and nothing else) and the ground estimator alone on the
 first frames. Ratios against them hold on a loaded machine, where absolute numbers do not.
 
@@ -46,7 +46,7 @@ if mode == "process":
     def _sample():
         while True:
             with open("/proc/self/statm") as f:
-                mb = int(f.read().split()[1]) * resource.getpagesize() / 1e6
+                mb = int(f.read().split()[1]) * resource.getpagesize() / 2**20
             peaks[stage[0]] = max(peaks.get(stage[0], 0.0), mb)
             time.sleep(0.02)
     def _mark(name):
@@ -234,7 +234,7 @@ def main() -> None:
     lines = []
     d, g = res["decode"], res["ground_only"]
     lines.append(
-        f"baseline decode only         {fps(d):7.0f} frames/s  ({d['frames']} frames, {d['peak_rss_mb']:.0f} MB)"
+        f"baseline decode only         {fps(d):7.0f} frames/s  ({d['frames']} frames, {d['peak_rss_mb']:.0f} MiB)"
     )
     g_fps = g["frames"] / g["vdga_ground_s"]
     load = g["open3d_ms_median"] / 3.5
@@ -256,7 +256,7 @@ def main() -> None:
         lines.append(
             f"{key:<28} {e2e:7.0f} frames/s end to end ({e2e / real:5.1f}x real time, "
             f"{e2e / 450.0:4.2f} of the 450 target); depth pass {dp:.0f} frames/s; "
-            f"{r['wall_s']:.1f} s for {r['duration_s']:.0f} s; peak RSS {r['peak_rss_mb']:.0f} MB"
+            f"{r['wall_s']:.1f} s for {r['duration_s']:.0f} s; peak RSS {r['peak_rss_mb']:.0f} MiB"
         )
     lr, sr = res["long_default"], res["short_default"]
     bare = res.get("long_no_truth_no_rrd")
@@ -272,14 +272,14 @@ def main() -> None:
     )
     ratio = lr["peak_rss_mb"] / sr["peak_rss_mb"]
     lines.append(
-        f"peak RSS (default): {args.short / 60:g} min {sr['peak_rss_mb']:.0f} MB, "
-        f"{args.duration / 60:g} min {lr['peak_rss_mb']:.0f} MB, ratio {ratio:.2f} "
+        f"peak RSS (default): {args.short / 60:g} min {sr['peak_rss_mb']:.0f} MiB, "
+        f"{args.duration / 60:g} min {lr['peak_rss_mb']:.0f} MiB, ratio {ratio:.2f} "
         f"(target: < 500 MB and ~1.0 whatever the length)"
     )
     for key in ("short_default", "long_default"):
         st = res[key].get("stage_peak_rss_mb", {})
         lines.append(
-            f"{key}: peak RSS by stage (MB): " + ", ".join(f"{k} {v:.0f}" for k, v in st.items())
+            f"{key}: peak RSS by stage (MiB, as the peak): " + ", ".join(f"{k} {v:.0f}" for k, v in st.items())
         )
     for key in ("long_default", "long_no_truth_no_rrd"):
         if key not in res:
