@@ -6,9 +6,9 @@ with peak memory < 500 MB whatever its length, measured on a 10-minute recording
 
 Each measurement runs in a fresh child process pinned to one CPU (``sched_setaffinity``) with
 the numeric libraries limited to one thread; the child reports its own peak RSS
-(``getrusage``, in MiB = 2**20 bytes; 500 MB = 477 MiB). In the same run, on the same core, two baselines are measured: the decode
-floor (reading the depth frames and nothing else) and the ground estimator alone on the
-first frames. Ratios against them hold on a loaded machine, where absolute numbers do not.
+(``getrusage``, in MiB = 2**20 bytes; 500 MB = 477 MiB). In the same run, on the same core,
+two baselines are measured: the decode floor (reading the depth frames and nothing else) and
+the ground estimator alone on the first frames. Ratios against them hold on a loaded machine, where absolute numbers do not.
 
     .venv/bin/python tools/bench_pipeline.py                 # 10-minute + 1-minute walks
     .venv/bin/python tools/bench_pipeline.py --duration 120 --short 30
