@@ -160,12 +160,8 @@ def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path, capsys):
     assert (out / "ground.csv").exists()
 
 
-@pytest.mark.parametrize("group", [True, False], ids=["ctrl_c_to_group", "sigint_to_parent"])
-def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, capsys, group):
-    """Ctrl-C during `vdga process DIR --jobs 2`, as a terminal sends it (SIGINT to the
-    process group) or as `kill -INT` does (to the parent only: it stops the workers): one
-    line, exit 130; on rerun every recording is done, and only those whose marker was
-    published count as up to date."""
+def _study_with_two_workers(tmp_path):
+    """Three 30 s walks (each takes seconds to process) and `vdga process DIR --jobs 2`."""
     import sys
 
     study = tmp_path / "study"
@@ -175,6 +171,16 @@ def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, 
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "vdga", "process", str(study), "--out", str(out), "--jobs",
            "2", "--no-rrd"]  # fmt: skip
+    return study, out, cmd
+
+
+@pytest.mark.parametrize("group", [True, False], ids=["ctrl_c_to_group", "sigint_to_parent"])
+def test_ctrl_c_of_a_folder_with_workers_reruns_what_was_not_finished(tmp_path, capsys, group):
+    """Ctrl-C during `vdga process DIR --jobs 2`, as a terminal sends it (SIGINT to the
+    process group) or as `kill -INT` does (to the parent only: it stops the workers): one
+    line, exit 130; on rerun every recording is done, and only those whose marker was
+    published count as up to date."""
+    study, out, cmd = _study_with_two_workers(tmp_path)
     code, err = _interrupt(cmd, lambda: any(out.glob("*/.partial-*")), group=group)
     _assert_interrupted(code, err)
     published = {p.name for p in out.iterdir() if read_marker(p) is not None}
@@ -220,16 +226,9 @@ def test_a_worker_killed_by_someone_else_fails_only_its_task_not_the_study(tmp_p
     import os
     import signal
     import subprocess
-    import sys
     import time
 
-    study = tmp_path / "study"
-    study.mkdir()
-    for i in range(3):
-        write_walk(study / f"w{i}.bag", Walk(duration_s=30.0, fps=20.0))
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "vdga", "process", str(study), "--out", str(out), "--jobs",
-           "2", "--no-rrd", "--json"]  # fmt: skip
+    _, out, cmd = _study_with_two_workers(tmp_path)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not any(out.glob("*/.partial-*")) and time.monotonic() < deadline:
