@@ -274,3 +274,34 @@ def test_thousands_of_tasks_in_worker_processes_all_finish(tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["rows", "5000"]
+
+
+def test_ctrl_c_while_a_task_runs_alone_stops_it_with_its_cleanup(tmp_path):
+    """The parent's Ctrl-C while a suspect task runs alone (after a worker died): the child is
+    stopped through its own cleanup (no partial folder left, nothing published), not killed."""
+    import multiprocessing
+    import os
+    import signal
+    import threading
+    import time
+
+    from vdga.pipeline._batch import RecordingTask, _run_alone
+
+    bag, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=30.0, fps=20.0))
+    out = tmp_path / "out"
+    task = RecordingTask(bag, out, mount, VdgaConfig())
+
+    def interrupt_when_started():
+        deadline = time.monotonic() + 60
+        while not any(out.glob(".partial-*")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        os.kill(os.getpid(), signal.SIGINT)  # KeyboardInterrupt in the main thread
+
+    threading.Thread(target=interrupt_when_started, daemon=True).start()
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        _run_alone(task, multiprocessing.get_context("spawn"))
+    assert time.monotonic() - t0 < 60
+    assert read_marker(out) is None
+    assert not out.exists() or list(out.iterdir()) == []

@@ -365,12 +365,16 @@ def _died_row(task: RecordingTask, exitcode: int | None, seconds: float) -> dict
     return row
 
 
-def _solo_main(task: RecordingTask, conn) -> None:
+def _solo_main(task: RecordingTask, conn, stopping) -> None:
+    global _IN_TASK
+    _pool_init(None, stopping)  # the same signals as a pool worker (see _stop)
+    _IN_TASK = True
     try:
         conn.send(run_task(task))
     except KeyboardInterrupt:
-        pass  # Ctrl-C reached the whole process group: the parent reports it
+        pass  # stopped by the parent (Ctrl-C): the parent reports it
     finally:
+        _IN_TASK = False
         conn.close()
 
 
@@ -378,7 +382,8 @@ def _run_alone(task: RecordingTask, ctx) -> dict:
     """One task in a process of its own: its row, or a failed row if the process died."""
     t0 = time.perf_counter()
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_solo_main, args=(task, send), name="vdga-solo")
+    stopping = ctx.RawValue("b", 0)
+    proc = ctx.Process(target=_solo_main, args=(task, send, stopping), name="vdga-solo")
     proc.start()
     send.close()
     try:
@@ -388,8 +393,12 @@ def _run_alone(task: RecordingTask, ctx) -> dict:
             row = None
         proc.join()
     except KeyboardInterrupt:
+        stopping.value = 1
         proc.terminate()
-        proc.join()
+        proc.join(_STOP_GRACE_S)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
         raise
     finally:
         recv.close()
