@@ -167,6 +167,25 @@ def test_every_recording_format_in_a_study(tmp_path):
     assert strip[0] == strip[1] == strip[2]
 
 
+def test_recordings_sharing_a_name_get_folders_of_their_own(tmp_path):
+    """walk.bag beside walk.mcap and a ROS2 bag folder walk/: three output folders, each
+    with its own recording's outputs (before: all three wrote into out/walk/)."""
+    d = tmp_path / "same"
+    d.mkdir()
+    write_walk(d / "walk.bag", Walk(duration_s=2.0))
+    write_walk(d / "walk.mcap", Walk(duration_s=3.0))
+    write_walk(d / "walk", Walk(duration_s=4.0))
+    write_walk(d / "other.bag", Walk(duration_s=2.0))
+    out = tmp_path / "out"
+    res = process_study(d, out, config=CFG)
+    assert [r["status"] for r in res.rows] == ["done"] * 4, [r["reason"] for r in res.rows]
+    want = {"walk.bag": 2.0, "walk.mcap": 3.0, "walk": 4.0, "other": 2.0}
+    for name, duration in want.items():
+        summary = json.loads((out / name / "summary.json").read_text())
+        assert summary["recording"].endswith(name if name != "other" else "other.bag")
+        assert summary["duration_s"] == pytest.approx(duration, abs=0.2), name
+
+
 _CRASH_HOOK = """
 import os
 import signal

@@ -255,13 +255,27 @@ def make_tasks(
     gait_model: Path | None = None,
     force: bool = False,
 ) -> list[RecordingTask]:
-    """One task per recording under ``inputs``; output folders mirror the input tree."""
+    """One task per recording under ``inputs``; output folders mirror the input tree.
+
+    A recording's folder is named after it without its extension (``walk.bag`` ->
+    ``walk/``), except where that name is shared (``walk.bag`` beside ``walk.mcap`` or a ROS2
+    bag folder ``walk``): those files keep their extension (``walk.bag/``, ``walk.mcap/``),
+    so that no two recordings write into one folder.
+    """
     recs = find_recordings(inputs)
     if not recs:
         raise InputError(f"{inputs}: no recordings found (.bag, .mcap or ROS2 bag folders)")
+    dirs = [_out_dir_for(r, inputs, out) for r in recs]
+    seen: dict[Path, int] = {}
+    for d in dirs:
+        seen[d] = seen.get(d, 0) + 1
+    dirs = [
+        d.with_name(r.name) if seen[d] > 1 and r.is_file() else d
+        for r, d in zip(recs, dirs, strict=True)
+    ]
     return [
-        RecordingTask(r, _out_dir_for(r, inputs, out), mount, config, gait_model, force)
-        for r in recs
+        RecordingTask(r, d, mount, config, gait_model, force)
+        for r, d in zip(recs, dirs, strict=True)
     ]
 
 
