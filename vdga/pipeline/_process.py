@@ -47,6 +47,9 @@ _CSV_BLOCK = 8192
 #: the default 5 Hz): Rerun's writer otherwise falls behind a 15x-real-time pass and its queue
 #: grows with the recording (~55 MB on a 10-minute walk).
 _RRD_FLUSH_EVERY = 10
+#: Recordings longer than this (minutes) get a note on their memory (60 min: 428 MiB measured;
+#: the bound of 500 MB holds to ~80-90 min, docs/pipeline.md "Memory").
+_TESTED_MINUTES = 80
 #: The truth fields the metrics and the gait stage use (TruthSeries names).
 _TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
 
@@ -285,6 +288,17 @@ class _Run:
                 k.value: int(rec.topics.get(cfg.topics.topic(k), (None, 0))[1]) for k in StreamKind
             }
             self.counts = counts
+            minutes = (rec.end_ns - rec.start_ns) / (60 * NS_PER_S)
+            if minutes > _TESTED_MINUTES:
+                # Memory grows ~2.3 MiB per minute of recording (docs/pipeline.md "Memory"):
+                # say so before a long run rather than after.
+                note = (
+                    f"recording is {minutes:.0f} min long: peak memory grows ~2.3 MiB per "
+                    f"minute (~{300 + 2.3 * minutes:.0f} MiB expected; measured up to "
+                    f"{_TESTED_MINUTES} min under 500 MB)"
+                )
+                logger.warning("%s: %s", self.recording.name, note)
+                self.notes.append(note)
             t0 = time.perf_counter()
             has_truth = any(str(topic).startswith("/truth/") for topic in rec.topics)
             # Only the truth the metrics use (the IMU's pose alone is ~8 MB per 10 minutes).
