@@ -279,7 +279,7 @@ class _Run:
     # -- orchestration -------------------------------------------------------------------
 
     def run(self) -> dict[str, Any]:
-        from vdga.io import open_recording
+        from vdga.io import TRUTH_TOPICS, open_recording
 
         t_start = time.perf_counter()
         cfg = self.config
@@ -299,13 +299,16 @@ class _Run:
                 )
                 logger.warning("%s: %s", self.recording.name, note)
                 self.notes.append(note)
-            t0 = time.perf_counter()
             has_truth = any(str(topic).startswith("/truth/") for topic in rec.topics)
-            # Only the truth the metrics use (the IMU's pose alone is ~8 MB per 10 minutes).
-            self.truth = (
-                rec.read_truth(_TRUTH_USED) if has_truth and cfg.pipeline.truth_metrics else None
+            want_truth = has_truth and cfg.pipeline.truth_metrics
+            # The truth is read after the tilt stage (the gait stage is the first to use it):
+            # until then only its topics' index is held, a third of what it reads into.
+            truth_topics = (
+                {TRUTH_TOPICS[k] for k in (*_TRUTH_USED, "heel_strike") if k in TRUTH_TOPICS}
+                if want_truth
+                else set()
             )
-            self._tick("read_truth", t0)
+            self.truth = None
             self.camera = rec.camera or (self.mount.camera if self.mount else None)
             self.frames = FrameColumns(max(counts["depth"], 16))
             self.viz = self._open_viz()
@@ -325,17 +328,24 @@ class _Run:
                     self.skip("ground: no camera intrinsics (no /cam_info, no mount camera)")
                 else:
                     kinds.add(StreamKind.DEPTH)
-                # Only these are read from now on: the other topics' index goes (truth,
-                # camera info, intensity: 60 % of a simulator bag's messages).
-                rec.release_index({cfg.topics.topic(k) for k in kinds})
+                # Only these are read from now on: the other topics' index goes (the truth
+                # the metrics do not use, camera info, intensity).
+                rec.release_index({cfg.topics.topic(k) for k in kinds} | truth_topics)
                 self._pass(rec, kinds, counts["depth"])
-                # Nothing more is read: the bag's message index goes now (close is idempotent).
-                rec.close()
+                rec.release_index(truth_topics)  # the streamed topics' index goes now
                 self.imu = self._finish_imu()
                 self.fsr = self._finish_fsr()
                 if StreamKind.DEPTH in kinds:
                     self._tilt_correction()
                     self._write_ground_csv()
+                if want_truth:
+                    t0 = time.perf_counter()
+                    # Only the truth the metrics use (the IMU's pose alone is ~8 MB per
+                    # 10 minutes).
+                    self.truth = rec.read_truth(_TRUTH_USED)
+                    self._tick("read_truth", t0)
+                # Nothing more is read: the bag's message index goes now (close is idempotent).
+                rec.close()
                 self._gait()
                 self._log_series()
             finally:
