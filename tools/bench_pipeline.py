@@ -42,7 +42,7 @@ if mode == "process":
     from vdga.pipeline import _process as P
     # Peak RSS per stage of the run: a thread samples /proc/self/statm every 20 ms and
     # charges it to the stage running then (the _Run methods are wrapped to mark it).
-    stage, peaks = ["start (imports, open, truth)"], {}
+    stage, peaks = ["start (imports, open)"], {}
     def _sample():
         while True:
             with open("/proc/self/statm") as f:
