@@ -47,9 +47,9 @@ _CSV_BLOCK = 8192
 #: the default 5 Hz): Rerun's writer otherwise falls behind a 15x-real-time pass and its queue
 #: grows with the recording (~55 MB on a 10-minute walk).
 _RRD_FLUSH_EVERY = 10
-#: Recordings longer than this (minutes) get a note on their memory (60 min: 428 MiB measured;
-#: the bound of 500 MB holds to ~80-90 min, docs/pipeline.md "Memory").
-_TESTED_MINUTES = 80
+#: Recordings longer than this (minutes) get a note on their memory (60 min: 393 MiB measured;
+#: the bound of 500 MB holds to ~110 min, docs/pipeline.md "Memory").
+_TESTED_MINUTES = 100
 #: The truth fields the metrics and the gait stage use (TruthSeries names).
 _TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
 
@@ -290,12 +290,12 @@ class _Run:
             self.counts = counts
             minutes = (rec.end_ns - rec.start_ns) / (60 * NS_PER_S)
             if minutes > _TESTED_MINUTES:
-                # Memory grows ~2.3 MiB per minute of recording (docs/pipeline.md "Memory"):
+                # Memory grows ~1.6 MiB per minute of recording (docs/pipeline.md "Memory"):
                 # say so before a long run rather than after.
                 note = (
-                    f"recording is {minutes:.0f} min long: peak memory grows ~2.3 MiB per "
-                    f"minute (~{300 + 2.3 * minutes:.0f} MiB expected; measured up to "
-                    f"{_TESTED_MINUTES} min under 500 MB)"
+                    f"recording is {minutes:.0f} min long: peak memory grows ~1.6 MiB per "
+                    f"minute (~{300 + 1.6 * minutes:.0f} MiB expected; under 500 MB up to "
+                    f"~{_TESTED_MINUTES} min)"
                 )
                 logger.warning("%s: %s", self.recording.name, note)
                 self.notes.append(note)
