@@ -318,7 +318,7 @@ def test_a_recording_longer_than_the_memory_tested_length_gets_a_note(tmp_path, 
     bag, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=3.0))
     res = process_recording(bag, tmp_path / "a", mount=mount, config=FAST)
     assert not any("peak memory" in n for n in res.summary["notes"])
-    monkeypatch.setattr(P, "_TESTED_MINUTES", 0.02)  # 1.2 s
+    monkeypatch.setattr(P, "_MEMORY_NOTE_MINUTES", 0.02)  # 1.2 s
     res = process_recording(bag, tmp_path / "b", mount=mount, config=FAST)
     note = [n for n in res.summary["notes"] if "peak memory" in n]
     assert len(note) == 1 and "recording is 0 min long" in note[0]

@@ -1,17 +1,20 @@
 """One streaming pass over one recording: ground per depth frame, gait per IMU sample.
 
 Order of work (memory stays constant in the number of depth frames, whose images are never
-kept; the IMU and FSR series are small and kept whole):
+kept; the IMU and FSR series and the per-frame results are kept whole, ~1.7 MB per minute of
+recording with the simulator's truth: docs/pipeline.md "Memory"):
 
-1. inventory of the streams; the simulator's truth (when present) read as arrays;
+1. inventory of the streams;
 2. one streaming pass over depth, IMU and FSR: the IMU and FSR samples are collected into
    columns; depth frames wait in a short queue until the IMU covers them, then are estimated
    in batches (orientation interpolated for a whole batch at once): ground plane per frame
    with the IMU's gravity prior, world normal through the mount, one ground.csv row per frame,
    the 3-D views to Rerun;
-3. gait: heel strikes from the FSR, phase labels, a phase model (given, or trained on the
+3. the tilt correction of the world normals and ground.csv; then the simulator's truth (when
+   present) read as arrays, after the two largest stages so that they do not hold it;
+4. gait: heel strikes from the FSR, phase labels, a phase model (given, or trained on the
    first part of this walk and evaluated on the rest), gait.csv; the series to Rerun;
-4. metrics against truth when the recording has it, figures, summary.json, config.yaml.
+5. metrics against truth when the recording has it, figures, summary.json, config.yaml.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ _CSV_BLOCK = 8192
 _RRD_FLUSH_EVERY = 10
 #: Recordings longer than this (minutes) get a note on their memory (60 min: 393 MiB measured;
 #: the bound of 500 MB holds to ~110 min, docs/pipeline.md "Memory").
-_TESTED_MINUTES = 100
+_MEMORY_NOTE_MINUTES = 100
 #: The truth fields the metrics and the gait stage use (TruthSeries names).
 _TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
 
@@ -289,13 +292,13 @@ class _Run:
             }
             self.counts = counts
             minutes = (rec.end_ns - rec.start_ns) / (60 * NS_PER_S)
-            if minutes > _TESTED_MINUTES:
+            if minutes > _MEMORY_NOTE_MINUTES:
                 # Memory grows ~1.6 MiB per minute of recording (docs/pipeline.md "Memory"):
                 # say so before a long run rather than after.
                 note = (
                     f"recording is {minutes:.0f} min long: peak memory grows ~1.6 MiB per "
                     f"minute (~{300 + 1.6 * minutes:.0f} MiB expected; under 500 MB up to "
-                    f"~{_TESTED_MINUTES} min)"
+                    f"~{_MEMORY_NOTE_MINUTES} min)"
                 )
                 logger.warning("%s: %s", self.recording.name, note)
                 self.notes.append(note)
