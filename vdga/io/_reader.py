@@ -347,9 +347,10 @@ class Recording:
         """Free the message index of every topic not in ``keep``.
 
         For a long pass that reads only some topics (``vdga process`` streams depth, IMU and
-        FSR after reading the truth): a ROS1 bag's index costs 16 bytes a message for as
-        long as the recording is open. Other formats are unaffected. Reading a released
-        topic afterwards raises.
+        FSR, and reads the truth after its tilt stage): a ROS1 bag's index costs 16 bytes a
+        message for as long as the recording is open. Other formats keep their index (nothing
+        is freed there). In every format, reading a released topic afterwards raises
+        :class:`RecordingError`.
         """
         from vdga.io._rosbag1 import CompactReader1
 
