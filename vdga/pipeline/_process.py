@@ -50,9 +50,9 @@ _CSV_BLOCK = 8192
 #: the default 5 Hz): Rerun's writer otherwise falls behind a 15x-real-time pass and its queue
 #: grows with the recording (~55 MB on a 10-minute walk).
 _RRD_FLUSH_EVERY = 10
-#: Recordings longer than this (minutes) get a note on their memory (60 min: 393 MiB measured;
-#: the bound of 500 MB holds to ~110 min, docs/pipeline.md "Memory").
-_MEMORY_NOTE_MINUTES = 100
+#: Recordings longer than this (minutes) get a note on their memory (60 min: 393-419 MiB
+#: measured; the bound of 500 MB holds to ~80-110 min, docs/pipeline.md "Memory").
+_MEMORY_NOTE_MINUTES = 80
 #: The truth fields the metrics and the gait stage use (TruthSeries names).
 _TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
 
@@ -293,12 +293,12 @@ class _Run:
             self.counts = counts
             minutes = (rec.end_ns - rec.start_ns) / (60 * NS_PER_S)
             if minutes > _MEMORY_NOTE_MINUTES:
-                # Memory grows ~1.6 MiB per minute of recording (docs/pipeline.md "Memory"):
-                # say so before a long run rather than after.
+                # Memory grows 1.6-2.3 MiB per minute of recording (docs/pipeline.md
+                # "Memory"): say so before a long run rather than after.
                 note = (
-                    f"recording is {minutes:.0f} min long: peak memory grows ~1.6 MiB per "
-                    f"minute (~{300 + 1.6 * minutes:.0f} MiB expected; under 500 MB up to "
-                    f"~{_MEMORY_NOTE_MINUTES} min)"
+                    f"recording is {minutes:.0f} min long: peak memory grows up to ~2.3 MiB "
+                    f"per minute (up to ~{305 + 2.3 * minutes:.0f} MiB expected; under 500 MB "
+                    f"up to ~{_MEMORY_NOTE_MINUTES} min)"
                 )
                 logger.warning("%s: %s", self.recording.name, note)
                 self.notes.append(note)
