@@ -270,7 +270,6 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
                 walk.name, rate, model.features.rate_hz,
             )  # fmt: skip
     n = walk.stamp_ns.size
-    spec = model.features
     tracking = track and model.tracker is not None
     raw = np.full(n, np.nan)
     if tracking:
@@ -282,11 +281,8 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
     # the walk (the predictors, their standardised copies and the phasors do not).
     for b0 in range(0, n, _PREDICT_BLOCK):
         sl = slice(b0, b0 + _PREDICT_BLOCK)
-        X = rows_features(walk, spec, sl)
-        ok = np.all(np.isfinite(X), axis=1)
-        P = np.full((X.shape[0], 2), np.nan)
+        P, ok = _phasors(model, walk, sl)
         if ok.any():
-            P[ok] = model.predict_phasor(X[ok])
             raw[sl][ok] = phasor_to_phase(P[ok])
         if tracking:
             t_s = (np.asarray(walk.stamp_ns[sl], dtype=np.int64) - t0) / 1e9
@@ -314,11 +310,23 @@ def predict_rows_raw(model: PhaseModel, walk: GaitWalk, rows: np.ndarray) -> np.
     raw = np.full(rows.size, np.nan)
     for b0 in range(0, rows.size, _PREDICT_BLOCK):
         sl = slice(b0, b0 + _PREDICT_BLOCK)
-        X = rows_features(walk, model.features, rows[sl])
-        ok = np.all(np.isfinite(X), axis=1)
+        P, ok = _phasors(model, walk, rows[sl])
         if ok.any():
-            raw[sl][ok] = phasor_to_phase(model.predict_phasor(X[ok]))
+            raw[sl][ok] = phasor_to_phase(P[ok])
     return raw
+
+
+def _phasors(
+    model: PhaseModel, walk: GaitWalk, rows: slice | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The model's phasors (n, 2) at some rows of a walk, NaN where a predictor is not
+    defined, and the mask (n,) of the rows that have one."""
+    X = rows_features(walk, model.features, rows)
+    ok = np.all(np.isfinite(X), axis=1)
+    P = np.full((X.shape[0], 2), np.nan)
+    if ok.any():
+        P[ok] = model.predict_phasor(X[ok])
+    return P, ok
 
 
 @dataclass

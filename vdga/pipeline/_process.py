@@ -229,6 +229,12 @@ def _fmt(x: float, digits: int) -> str:
     return "" if x != x else f"{x:.{digits}f}"
 
 
+def _clean(stamp_ns: np.ndarray, ok: np.ndarray) -> bool:
+    """Whether a collected series needs no cleaning: every row usable (``ok``) and the
+    stamps strictly increasing (at least 2 rows)."""
+    return bool(ok.all()) and stamp_ns.size >= 2 and bool(np.all(np.diff(stamp_ns) > 0))
+
+
 def _gaps(stamp_ns: np.ndarray, factor: float) -> dict[str, Any]:
     """Rate and gaps of a stream from its stamps."""
     if stamp_ns.size < 2:
@@ -369,7 +375,7 @@ class _Run:
         ok = np.isfinite(q).all(axis=1) & np.isfinite(g).all(axis=1) & np.isfinite(a).all(axis=1)
         self.summary["imu_nonfinite"] = int((~ok).sum())
         stats = _gaps(t, self.config.pipeline.gap_factor)
-        if ok.all() and t.size >= 2 and np.all(np.diff(t) > 0):
+        if _clean(t, ok):
             # Already clean (the usual case): the pass's columns are used as they are.
             self.summary["imu_duplicate_stamps"] = 0
             self._imu_buf = _Columns(self._imu_buf._SPEC, 1)
@@ -400,7 +406,7 @@ class _Run:
         t, v = b["t"], b["v"]
         stats = _gaps(t, self.config.pipeline.gap_factor)
         ok = np.isfinite(v)
-        if ok.all() and t.size >= 2 and np.all(np.diff(t) > 0):
+        if _clean(t, ok):
             # Already clean (the usual case): the pass's columns are used as they are.
             stats["nonfinite"] = 0
             self._fsr_buf = _Columns(self._fsr_buf._SPEC, 1)
