@@ -173,7 +173,7 @@ def _trimmed(a: np.ndarray, n: int) -> np.ndarray:
 
 
 def _compact_ros1_index(reader: Any) -> None:
-    """Swap AnyReader's (unopened) ROS1 readers for the compact-index one (vdga.io._rosbag1):
+    """Swap AnyReader's (unopened) ROS1 readers for the lazy-index one (vdga.io._rosbag1):
     rosbags' per-message index objects grow with the recording (~70 MB on 10 minutes)."""
     from rosbags.rosbag1 import Reader as Reader1
 
@@ -347,10 +347,10 @@ class Recording:
         """Free the message index of every topic not in ``keep``.
 
         For a long pass that reads only some topics (``vdga process`` streams depth, IMU and
-        FSR, and reads the truth after its tilt stage): a ROS1 bag's index costs 16 bytes a
-        message for as long as the recording is open. Other formats keep their index (nothing
-        is freed there). In every format, reading a released topic afterwards raises
-        :class:`RecordingError`.
+        FSR, and reads the truth after its tilt stage). No format holds a per-message index
+        any more (ROS1 bags read theirs per chunk while streaming, ROS2 sqlite3 and MCAP
+        storage never held one), so this frees little; it stays as a guard: in every format,
+        reading a released topic afterwards raises :class:`RecordingError`.
         """
         from vdga.io._rosbag1 import CompactReader1
 
@@ -361,11 +361,35 @@ class Recording:
             if isinstance(r, CompactReader1):
                 r.release({c.id for c in r.connections if c.topic in keep})
 
-    def messages(self, topics: Collection[str]) -> Iterator[tuple[str, int, Any]]:
+    def messages(
+        self,
+        topics: Collection[str],
+        *,
+        start_ns: int | None = None,
+        stop_ns: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
         """Low level: ``(topic, log_ns, message)`` of the given topics, in log-time order.
 
-        Messages are rosbags' deserialised message objects (ROS1 and ROS2 field names
-        differ for CameraInfo: ``K`` vs ``k``). Topics not in the file are skipped.
+        Parameters
+        ----------
+        topics : collection of str
+            Topics to read; topics not in the file are skipped.
+        start_ns, stop_ns : int, optional
+            Log-time window ``[start_ns, stop_ns)``, nanoseconds; default the whole file.
+            A window reads only the part of the file that holds it (ROS1 chunks, MCAP chunks,
+            an indexed sqlite3 query), not the file from its beginning.
+
+        Yields
+        ------
+        tuple of (str, int, object)
+            Topic, log time (ns) and rosbags' deserialised message (ROS1 and ROS2 field
+            names differ for CameraInfo: ``K`` vs ``k``).
+
+        Raises
+        ------
+        RecordingError
+            If a topic's index was released (:meth:`release_index`), the recording is
+            closed, or the file is corrupt.
         """
         reader = self._check_open()
         wanted = set(topics)
@@ -378,7 +402,7 @@ class Recording:
         conns = [c for c in reader.connections if c.topic in wanted]
         if not conns:
             return
-        it = reader.messages(connections=conns)
+        it = reader.messages(connections=conns, start=start_ns, stop=stop_ns)
         deserialize = reader.deserialize
         topic: str | None = None
         with _mapped(self.path):
@@ -539,7 +563,25 @@ class Recording:
             i += 1
         return _trimmed(t, i), _trimmed(v, i)
 
-    def read_truth(self, kinds: Collection[str] | None = None) -> TruthSeries:
+    def _expected_count(self, topic: str, start_ns: int | None, stop_ns: int | None) -> int:
+        """The topic's message count in the file, scaled to the window's share of the
+        recording's duration when there is a window (an estimate: arrays sized with it grow
+        or are trimmed, so a wrong estimate costs a copy, never a message)."""
+        n = self.topics[topic][1]
+        if start_ns is None and stop_ns is None:
+            return n
+        lo = self.start_ns if start_ns is None else max(start_ns, self.start_ns)
+        hi = self.end_ns + 1 if stop_ns is None else min(stop_ns, self.end_ns + 1)
+        span = self.end_ns + 1 - self.start_ns
+        return min(n, int(np.ceil(n * max(hi - lo, 0) / span * 1.02)) + 16)
+
+    def read_truth(
+        self,
+        kinds: Collection[str] | None = None,
+        *,
+        start_ns: int | None = None,
+        stop_ns: int | None = None,
+    ) -> TruthSeries:
         """Ground truth of a simulator recording; fields are None for absent topics.
 
         Parameters
@@ -547,10 +589,23 @@ class Recording:
         kinds : collection of str, optional
             Only these :class:`TruthSeries` fields (e.g. ``{"camera_pose", "gait_phase"}``);
             default all. The others stay None (the IMU's pose alone is 8 MB per 10 minutes).
+        start_ns, stop_ns : int, optional
+            Only the messages whose log time is in ``[start_ns, stop_ns)``, nanoseconds
+            (default the whole file). The window is on log time in every field, also where
+            the returned stamps are header stamps (poses, heel strikes); only the part of
+            the file holding the window is read.
 
-        The values go straight into arrays sized from the topics' message counts (no
-        per-message Python objects kept), so reading holds about what it returns; a count
-        that is wrong in the file costs a regrowth or a trim, never a message.
+        Returns
+        -------
+        TruthSeries
+            The requested fields present in the file, in log-time order.
+
+        Notes
+        -----
+        The values go straight into arrays sized from the topics' message counts (scaled to
+        the window's share of the recording), with no per-message Python objects kept, so
+        reading holds about what it returns; a count that is wrong in the file costs a
+        regrowth or a trim, never a message.
         """
         out: dict[str, Any] = {}
         present = {
@@ -562,7 +617,7 @@ class Recording:
         if not present:
             return TruthSeries()
         width = {"camera_pose": 7, "imu_pose": 7, "ground_plane": 4}
-        n = {k: self.topics[topic][1] for k, topic in present.items()}
+        n = {k: self._expected_count(topic, start_ns, stop_ns) for k, topic in present.items()}
         stamps = {k: np.empty(n[k], dtype=np.int64) for k in present}
         vals = {
             k: np.empty((n[k], width[k]) if k in width else n[k], dtype=np.float64)
@@ -571,7 +626,9 @@ class Recording:
         }
         count = dict.fromkeys(present, 0)
         key_of = {topic: k for k, topic in present.items()}
-        for topic, log_ns, m in self.messages(list(present.values())):
+        for topic, log_ns, m in self.messages(
+            list(present.values()), start_ns=start_ns, stop_ns=stop_ns
+        ):
             k = key_of[topic]
             i = count[k]
             if i == len(stamps[k]):  # more messages than the file's count says

@@ -1,26 +1,38 @@
-"""rosbags' ROS1 reader with a compact message index (numpy columns, 16 bytes a message).
+"""rosbags' ROS1 reader with a lazy, per-chunk message index.
 
-rosbags keeps one ``IndexData`` named tuple per message (~180 bytes with its integers): on a
-10-minute recording of this device (400,000 messages with the simulator's truth) that is
-~70 MB held for the whole read, growing with the recording's length. This subclass parses
-the same index records into arrays (stamp, chunk number, offset) and merges the requested
-connections by a stable sort on the stamps, which yields the messages in exactly the order
-of rosbags' ``heapq.merge`` over its per-connection sorted lists (ties: connection order,
-then file order). Everything else (header parsing, chunks, errors) is rosbags' own code.
+rosbags reads every ``IndexData`` record of a bag at ``open`` and keeps one named tuple per
+message (~180 bytes with its integers): on a 10-minute recording of this device (400,000
+messages with the simulator's truth) that is ~70 MB held for the whole read, growing with the
+recording's length. This subclass keeps at open only what is per chunk (its position,
+first/last time, how many index records follow it, which connections it holds: ~30 bytes a
+chunk, a few hundred kB per hour) and reads a chunk's index records when the time-ordered
+merge reaches the chunk's start time, for the requested connections only; the entries are
+dropped once their messages are yielded. Memory while streaming: the entries of the chunks
+that overlap in time (usually one or two) and one decompressed chunk.
 
-It copies internals of rosbags' reader (instance attributes such as
-``index_data_header_offsets``, ``current_chunk`` and ``chunks``, the field order of its
-``Connection`` tuple), so it is used only with the rosbags series it was checked against
-(:data:`TESTED_ROSBAGS`); with any other version :func:`compact_index_supported` says no and
-recordings are read by rosbags' own reader (same messages, a larger index).
+The messages come in exactly rosbags' order: rosbags sorts each connection's entries by time
+(stable over file order: chunk-info order, then the order inside the chunk's records) and
+``heapq.merge``-s the connections in the order they were asked for (ties: the earlier
+connection first). Here an entry of time ``t`` is yielded only once every chunk whose start
+time is <= ``t`` has been read (ties with the next chunk's start wait for it), and the
+entries read so far are sorted by (time, connection rank, chunk, position in the chunk).
+Windowed reads (``start``/``stop``) read only the chunks whose time span meets the window.
+
+It copies internals of rosbags' reader (the start of ``open``, the index-record layout
+parsed in ``read_index_data``, instance attributes such as ``current_chunk`` and
+``chunk_infos``, the field order of its ``Connection`` tuple), so it is used only with the
+rosbags series it was checked against (:data:`TESTED_ROSBAGS`); with any other version
+:func:`compact_index_supported` says no and recordings are read by rosbags' own reader (same
+messages, its full index).
 """
 
 from __future__ import annotations
 
 import functools
 import os
-from array import array
-from collections.abc import Collection, Generator
+import re
+from collections.abc import Callable, Collection, Generator, Sequence
+from contextlib import suppress
 from io import BytesIO
 from typing import Any
 
@@ -29,10 +41,11 @@ from rosbags.rosbag1 import reader as _r1
 
 __all__ = ["CompactReader1", "compact_index_supported"]
 
-#: Messages whose index entries are turned into Python objects at a time while streaming.
-_ENTRY_BLOCK = 4096
 _IDX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
-
+#: Columns of an index block: log time ns, rank of the connection in the request, chunk
+#: number (chunk-info order), position among the chunk's entries of that connection, offset
+#: of the message record in the decompressed chunk.
+T, RANK, CHUNK, SEQ, OFFSET = range(5)
 
 #: The rosbags (major, minor) series whose reader internals this module copies.
 TESTED_ROSBAGS = (0, 11)
@@ -56,120 +69,223 @@ def compact_index_supported() -> bool:
     if _rosbags_version() != TESTED_ROSBAGS:
         return False
     names = ("Header", "RecordType", "ReaderError", "Connection", "ChunkInfo", "read_bytes",
-             "read_uint32", "deserialize_uint32")  # fmt: skip
+             "read_uint32", "deserialize_uint32", "decompressors")  # fmt: skip
     return (
         all(hasattr(_r1, n) for n in names)
         and all(
-            hasattr(_r1.Reader, n) for n in ("read_index_data", "read_chunk", "messages", "open")
+            hasattr(_r1.Reader, n)
+            for n in ("read_connection", "read_chunk_info", "messages", "open", "close")
         )
         and getattr(_r1.Connection, "_fields", ())[5:6] == ("msgcount",)
     )
 
 
-def _merged(
-    cols: list[tuple[np.ndarray, np.ndarray, np.ndarray]], block: int = _ENTRY_BLOCK
-) -> Generator[tuple[np.ndarray, np.ndarray, np.ndarray], None, None]:
-    """Blocks of the time-sorted per-connection columns ``(t, chunk, offset)`` merged in
-    ``heapq.merge`` order: by time, ties in connection order, then list order.
+def _merged_chunks(
+    starts: Sequence[int], load: Callable[[int], np.ndarray]
+) -> Generator[np.ndarray, None, None]:
+    """Blocks of index entries in merge order, reading the chunks one at a time.
 
-    Each block takes from every connection the entries before a bound (the earliest of the
-    connections' ``block``-th next stamps), so equal stamps never straddle two blocks, and a
-    stable sort of the block's concatenation (in connection order) is the merge's order.
-    Memory: a block, not a copy of the whole merged index.
+    Parameters
+    ----------
+    starts : sequence of int
+        Start time (ns) of each chunk to read, in reading order (non-decreasing).
+    load : callable
+        ``load(k)``: the entries of the ``k``-th chunk, (N, 5) int64 rows with the columns
+        :data:`T`, :data:`RANK`, :data:`CHUNK`, :data:`SEQ`, :data:`OFFSET`, every time
+        >= ``starts[k]``.
+
+    Yields
+    ------
+    ndarray
+        (M, 5) int64 rows sorted by (time, rank, chunk, seq): concatenated, the lexicographic
+        sort of all the chunks' entries. Before ``load(k)`` is called every entry earlier
+        than ``starts[k - 1]`` has been yielded; entries are held only until yielded.
     """
-    pos = [0] * len(cols)
-    ends = [c[0].size for c in cols]
-    while True:
-        nxt = [c[0][p + block] for c, p, e in zip(cols, pos, ends, strict=True) if p + block < e]
-        if not nxt:
-            stop = ends
-        else:
-            bound = min(nxt)
-            stop = [int(np.searchsorted(c[0][p:e], bound, side="left")) + p
-                    for c, p, e in zip(cols, pos, ends, strict=True)]  # fmt: skip
-            if stop == pos:  # all next entries share the bound's stamp: take its ties
-                stop = [int(np.searchsorted(c[0][p:e], bound, side="right")) + p
-                        for c, p, e in zip(cols, pos, ends, strict=True)]  # fmt: skip
-        parts = [(c, p, q) for c, p, q in zip(cols, pos, stop, strict=True) if q > p]
-        if not parts:
-            return
-        t = np.concatenate([c[0][p:q] for c, p, q in parts])
-        order = np.argsort(t, kind="stable")
-        yield (
-            t[order],
-            np.concatenate([c[1][p:q] for c, p, q in parts])[order],
-            np.concatenate([c[2][p:q] for c, p, q in parts])[order],
-        )
-        pos = stop
+    pool = np.empty((0, 5), np.int64)
+    n = len(starts)
+    for k in range(n + 1):
+        if pool.size:
+            ready = pool[:, T] < starts[k] if k < n else np.ones(len(pool), bool)
+            if ready.any():
+                out, pool = pool[ready], pool[~ready]
+                yield out[np.lexsort((out[:, SEQ], out[:, CHUNK], out[:, RANK], out[:, T]))]
+        if k < n:
+            new = load(k)
+            pool = np.concatenate([pool, new]) if pool.size else new
 
 
 class CompactReader1(_r1.Reader):
-    """``rosbags.rosbag1.Reader`` whose per-message index is three numpy columns."""
+    """``rosbags.rosbag1.Reader`` that reads a chunk's message index when it is needed."""
 
     def __init__(self, path: Any) -> None:
         super().__init__(path)
-        self._chunk_no: dict[int, int] = {}
-        self._parts: dict[int, tuple[bytearray, array]] = {}
-        self._idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._clear_tables()
+
+    def _clear_tables(self) -> None:
+        # Per chunk (chunk-info order): file position, first log time, one past the last,
+        # number of index records after the chunk data, and which connections it holds
+        # (bits, column = position of the connection in ``self.connections``).
+        self._cpos = np.zeros(0, np.int64)
+        self._cstart = np.zeros(0, np.int64)
+        self._cend = np.zeros(0, np.int64)
+        self._cnrec = np.zeros(0, np.int32)
+        self._cbits = np.zeros((0, 0), np.uint8)
+        self._ccol: dict[int, int] = {}
+        self._released: set[int] = set()
 
     def open(self) -> None:
-        """rosbags' open, with the index data collected into arrays."""
-        self._parts, self._chunk_no = {}, {}
-        super().open()  # calls read_index_data per index record; its lists stay empty
-        idx: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        for conn in self.connections:
-            parts = self._parts.get(conn.id)
-            if parts is not None:
-                data, chunks = parts
-                rec = np.frombuffer(data, dtype=_IDX_DTYPE)
-                pairs = np.frombuffer(chunks, dtype=np.int64).reshape(-1, 2)
-                chunk = np.repeat(pairs[:, 0].astype(np.int32), pairs[:, 1])
-                t = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
-                # rosbags sorts each connection's list by time only (a stable sort).
-                order = np.argsort(t, kind="stable")
-                idx[conn.id] = (t[order], chunk[order], rec["offset"][order])
-            else:
-                e = np.zeros(0, np.int64)
-                idx[conn.id] = (e, np.zeros(0, np.int32), np.zeros(0, np.uint32))
-        self._parts = {}
-        self._idx = idx
-        self.indexes = {}
-        if self.chunk_infos:
-            # One summary instead of rosbags' record per chunk (a dict of counts each, ~400
-            # bytes, ~1.5 MB per 10 minutes of this device): after open only the first and
-            # last time and the per-connection counts are read from them.
+        """rosbags' open up to the chunk infos; chunks and index records are read later."""
+        if self.bio is not None:
+            raise _r1.ReaderError("Reader is already open.")
+        try:
+            self.bio = self.path.open("rb")
+        except PermissionError:
+            raise
+        except OSError as err:
+            raise _r1.ReaderError(
+                f"Could not open file {str(self.path)!r}: {err.strerror}."
+            ) from err
+        try:
+            self._open_index()
+        except BaseException:
+            with suppress(Exception):
+                self.close()
+            raise
+
+    def _open_index(self) -> None:
+        """rosbags' checks of the magic and bag header, then the connections and chunk infos
+        (the index section at the end of the file) into per-chunk arrays."""
+        assert self.bio
+        self._clear_tables()
+        magic = self.bio.readline().decode()
+        if not magic:
+            raise _r1.ReaderError(f"File {str(self.path)!r} seems to be empty.")
+        matches = re.match(r"#ROSBAG V(\d+).(\d+)\n", magic)
+        if not matches:
+            raise _r1.ReaderError("File magic is invalid.")
+        major, minor = matches.groups()
+        if (version := int(major) * 100 + int(minor)) != 200:
+            raise _r1.ReaderError(f"Bag version {version!r} is not supported.")
+        header = _r1.Header.read(self.bio, _r1.RecordType.BAGHEADER)
+        index_pos = header.get_uint64("index_pos")
+        conn_count = header.get_uint32("conn_count")
+        chunk_count = header.get_uint32("chunk_count")
+        try:
+            encryptor: str | None = header.get_string("encryptor")
+        except _r1.ReaderError:
+            encryptor = None
+        if encryptor:
+            raise _r1.ReaderError(f"Bag encryption {encryptor!r} is not supported.")
+        if index_pos == 0:
+            raise _r1.ReaderError("Bag is not indexed, reindex before reading.")
+        if chunk_count == 0:
+            return
+        _ = self.bio.seek(index_pos)
+        try:
+            self.connections = [self.read_connection() for _ in range(conn_count)]
+            self._ccol = {c.id: i for i, c in enumerate(self.connections)}
+            pos = np.empty(chunk_count, np.int64)
+            start = np.empty(chunk_count, np.int64)
+            end = np.empty(chunk_count, np.int64)
+            nrec = np.empty(chunk_count, np.int32)
+            has = np.zeros((chunk_count, len(self.connections)), bool)
             counts: dict[int, int] = {}
-            for info in self.chunk_infos:
-                for cid, k in info.connection_counts.items():
-                    counts[cid] = counts.get(cid, 0) + k
-            self.chunk_infos = [
-                _r1.ChunkInfo(
-                    self.chunk_infos[0].pos,
-                    min(x.start_time for x in self.chunk_infos),
-                    max(x.end_time for x in self.chunk_infos),
-                    counts,
-                )
-            ]
+            for k in range(chunk_count):
+                # One chunk info at a time (rosbags' record holds a dict, ~400 bytes).
+                info = self.read_chunk_info()
+                pos[k], start[k], end[k] = info.pos, info.start_time, info.end_time
+                nrec[k] = len(info.connection_counts)
+                for cid, n in info.connection_counts.items():
+                    counts[cid] = counts.get(cid, 0) + n
+                    if n and (col := self._ccol.get(cid)) is not None:
+                        has[k, col] = True
+        except _r1.ReaderError as err:
+            raise _r1.ReaderError(f"Bag index looks damaged: {err.args}") from None
+        self._cpos, self._cstart, self._cend, self._cnrec = pos, start, end, nrec
+        self._cbits = np.packbits(has, axis=1)
+        # One summary in place of rosbags' record per chunk: rosbags' start_time, end_time
+        # and topics read only the first/last time and the per-connection counts from them.
+        self.chunk_infos = [_r1.ChunkInfo(int(pos[0]), int(start.min()), int(end.max()), counts)]
         self.connections = [
-            _r1.Connection(*x[0:5], int(idx[x.id][0].size), *x[6:]) for x in self.connections
+            _r1.Connection(*x[0:5], counts.get(x.id, 0), *x[6:]) for x in self.connections
         ]
 
     def close(self) -> None:
-        self._idx = {}
+        self._clear_tables()
         super().close()
 
     def release(self, keep: Collection[int]) -> None:
-        """Free the index of every connection whose id is not in ``keep`` (their messages
-        cannot be read any more; counts and times stay)."""
-        empty = (np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0, np.uint32))
-        for cid in self._idx:
-            if cid not in keep:
-                self._idx[cid] = empty
+        """Mark every connection whose id is not in ``keep`` as released: its messages are
+        not yielded any more (counts and times stay). The index is read per chunk while
+        streaming, so this frees nothing; it keeps the semantics of ``release_index``."""
+        self._released |= {c.id for c in self.connections if c.id not in keep}
 
-    def read_index_data(self, pos: int, indexes: Any) -> None:
-        """Parse one index-data record (rosbags' checks) into an array, not into ``indexes``."""
+    def _holds(self, cols: Collection[int]) -> np.ndarray:
+        """(n_chunks,) bool: whether each chunk holds a message of one of these columns."""
+        out = np.zeros(len(self._cpos), bool)
+        for col in cols:
+            out |= (self._cbits[:, col >> 3] >> (7 - (col & 7))) & 1 == 1
+        return out
+
+    def _read_chunk_index(
+        self,
+        cno: int,
+        ranks: dict[int, list[int]],
+        start: int | None,
+        stop: int | None,
+    ) -> tuple[np.ndarray, _r1.Chunk]:
+        """The chunk header of chunk ``cno`` and its entries for the connections in ``ranks``
+        (rows as in :func:`_merged_chunks`), restricted to ``[start, stop)``."""
         assert self.bio
-        buf = self.bio.read(55)
+        bio = self.bio
+        _ = bio.seek(int(self._cpos[cno]))
+        header = _r1.Header.read(bio, _r1.RecordType.CHUNK)
+        compression = header.get_string("compression")
+        datasize = _r1.read_uint32(bio)
+        datapos = bio.tell()
+        try:
+            decompressor = _r1.decompressors[compression]
+        except KeyError:
+            raise _r1.ReaderError(f"Compression {compression!r} is not supported.") from None
+        _ = bio.seek(datasize, os.SEEK_CUR)
+        parts: dict[int, list[np.ndarray]] = {}
+        for _ in range(int(self._cnrec[cno])):
+            conn, size = self._read_index_header()
+            if conn in ranks:
+                parts.setdefault(conn, []).append(
+                    np.frombuffer(_r1.read_bytes(bio, size), dtype=_IDX_DTYPE)
+                )
+            else:
+                _ = bio.seek(size, os.SEEK_CUR)
+        lo, hi = int(self._cstart[cno]), int(self._cend[cno])
+        blocks = []
+        for conn, recs in parts.items():
+            rec = np.concatenate(recs) if len(recs) > 1 else recs[0]
+            t = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
+            if t.size and (t.min() < lo or t.max() >= hi):
+                raise _r1.ReaderError(
+                    "Bag index looks damaged: a message time lies outside its chunk's times "
+                    f"(chunk at {int(self._cpos[cno])})"
+                )
+            seq = np.arange(t.size, dtype=np.int64)
+            keep = np.ones(t.size, bool)
+            if start is not None:
+                keep &= t >= start
+            if stop is not None:
+                keep &= t < stop
+            for rank in ranks[conn]:
+                block = np.empty((int(keep.sum()), 5), np.int64)
+                block[:, T], block[:, RANK], block[:, CHUNK] = t[keep], rank, cno
+                block[:, SEQ], block[:, OFFSET] = seq[keep], rec["offset"][keep]
+                blocks.append(block)
+        entries = np.concatenate(blocks) if blocks else np.empty((0, 5), np.int64)
+        return entries, _r1.Chunk(datasize, datapos, decompressor)
+
+    def _read_index_header(self) -> tuple[int, int]:
+        """Connection id and data size of the index-data record at the file position (the
+        position is then at its data); rosbags' parse of the header fields and its checks."""
+        assert self.bio
+        buf = _r1.read_bytes(self.bio, 55)
         if not self.index_data_header_offsets:
             # rosbags' walk over the record header's fields (their order is not fixed).
             (size,) = _r1.deserialize_uint32(buf, 0)
@@ -197,16 +313,7 @@ class CompactReader1(_r1.Reader):
         (count,) = _r1.deserialize_uint32(buf, countpos)
         (size,) = _r1.deserialize_uint32(buf, 51)
         assert size == count * 12
-        data = self.bio.read(size)
-        assert len(data) == size
-        chunk = self._chunk_no.setdefault(pos, len(self._chunk_no))
-        # Appended as bytes (one growing buffer per connection, not an object per record:
-        # those fragmented the heap for the whole run).
-        if conn not in self._parts:
-            self._parts[conn] = (bytearray(), array("q"))
-        buf_data, buf_chunks = self._parts[conn]
-        buf_data += data
-        buf_chunks.extend((chunk, count))
+        return conn, size
 
     def messages(
         self,
@@ -214,30 +321,62 @@ class CompactReader1(_r1.Reader):
         start: int | None = None,
         stop: int | None = None,
     ) -> Generator[tuple[Any, int, bytes], None, None]:
-        """rosbags' ``messages``, merging the compact per-connection indexes."""
+        """rosbags' ``messages`` (same messages, same order), reading the index per chunk.
+
+        Parameters
+        ----------
+        connections : collection of Connection
+            Connections to read, in merge-tie order; empty: all.
+        start, stop : int, optional
+            Log-time window ``[start, stop)`` in ns; only the chunks whose time span meets it
+            are read.
+
+        Yields
+        ------
+        tuple
+            ``(connection, log time ns, raw message bytes)``. Released connections
+            (:meth:`release`) yield nothing.
+        """
         self._check_open()
         assert self.bio
         if not connections:
             connections = self.connections
         connmap = {x.id: x for x in self.connections}
-        cols = [self._idx[x.id] for x in connections]
-        if not cols:
+        ranks: dict[int, list[int]] = {}
+        for rank, conn in enumerate(connections):
+            if conn.id not in self._released and conn.id in self._ccol:
+                ranks.setdefault(conn.id, []).append(rank)
+        if not ranks or not len(self._cpos):
             return
-        chunk_pos = self._chunk_no_to_pos()
-        for t, ch, off in _merged(cols):
-            for time, cno, offset in zip(t.tolist(), ch.tolist(), off.tolist(), strict=True):
-                if start is not None and time < start:
-                    continue
-                if stop is not None and time >= stop:
-                    return
-                pos = chunk_pos[cno]
+        sel = self._holds([self._ccol[cid] for cid in ranks])
+        if start is not None:
+            sel &= self._cend > start
+        if stop is not None:
+            sel &= self._cstart < stop
+        cand = np.flatnonzero(sel)
+        cand = cand[np.argsort(self._cstart[cand], kind="stable")]
+        starts = self._cstart[cand].tolist()
+        # Chunk headers of the chunks with entries not yet yielded, and how many.
+        headers: dict[int, _r1.Chunk] = {}
+        pending: dict[int, int] = {}
+
+        def load(k: int) -> np.ndarray:
+            cno = int(cand[k])
+            entries, header = self._read_chunk_index(cno, ranks, start, stop)
+            if len(entries):
+                headers[cno], pending[cno] = header, len(entries)
+            return entries
+
+        bio = self.bio
+        for block in _merged_chunks(starts, load):
+            cols = (block[:, T].tolist(), block[:, CHUNK].tolist(), block[:, OFFSET].tolist())
+            for time, cno, offset in zip(*cols, strict=True):
+                pos = int(self._cpos[cno])
                 if self.current_chunk[0] != pos:
                     self.current_chunk[1].close()
-                    chunk_header = self.chunks[pos]
-                    _ = self.bio.seek(chunk_header.datapos)
-                    rawbytes = chunk_header.decompressor(
-                        _r1.read_bytes(self.bio, chunk_header.datasize)
-                    )
+                    chunk_header = headers[cno]
+                    _ = bio.seek(chunk_header.datapos)
+                    rawbytes = chunk_header.decompressor(_r1.read_bytes(bio, chunk_header.datasize))
                     self.current_chunk = (pos, BytesIO(rawbytes))
                 chunk = self.current_chunk[1]
                 _ = chunk.seek(offset)
@@ -253,9 +392,8 @@ class CompactReader1(_r1.Reader):
                 connection = connmap[header.get_uint32("conn")]
                 assert time == header.get_time("time")
                 yield connection, time, data
-
-    def _chunk_no_to_pos(self) -> list[int]:
-        pos = [0] * len(self._chunk_no)
-        for p, k in self._chunk_no.items():
-            pos[k] = p
-        return pos
+            done, n = np.unique(block[:, CHUNK], return_counts=True)
+            for cno, k in zip(done.tolist(), n.tolist(), strict=True):
+                pending[cno] -= k
+                if not pending[cno]:
+                    del pending[cno], headers[cno]
