@@ -302,17 +302,19 @@ def test_the_installed_rosbags_is_the_tested_series():
     assert _rosbag1.compact_index_supported()
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_chunkwise_merge_is_the_sort_of_all_entries_and_frees_what_it_yields(seed):
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("batch", [1, 5, 40, 10**6])
+def test_chunkwise_merge_is_the_sort_of_all_entries_and_yields_early(seed, batch):
     """Reading chunks in start-time order and yielding what no later chunk can precede gives
-    the lexicographic sort of all entries (time, rank, chunk, seq), ties included; before a
-    chunk is read, every entry earlier than the previous chunk's start has been yielded."""
+    the lexicographic sort of all entries (time, rank, chunk, seq), ties included, whatever
+    the read-ahead; with a batch of 1 a chunk is read only once everything before its start
+    has been yielded (entries are not held longer than the merge needs)."""
     from vdga.io._rosbag1 import _merged_chunks
 
     rng = np.random.default_rng(seed)
     chunks = []
     for c in range(int(rng.integers(1, 40))):
-        n = int(rng.integers(0, 30))
+        n = int(rng.integers(0 if seed % 2 else 1, 30))
         start = int(rng.integers(0, 60))
         t = start + rng.integers(0, int(rng.integers(1, 30)), n)  # overlapping spans
         rows = np.empty((n, 5), np.int64)
@@ -324,14 +326,15 @@ def test_chunkwise_merge_is_the_sort_of_all_entries_and_frees_what_it_yields(see
     yielded: list[np.ndarray] = []
 
     def load(k):
-        if k:
-            seen = np.concatenate(yielded) if yielded else np.empty((0, 5), np.int64)
-            early = np.concatenate([chunks[c][1] for c in order[:k]])
-            early = early[early[:, 0] < starts[k - 1]]
-            assert len(seen) >= len(early)
-        return chunks[order[k]][1]
+        if batch == 1 and k and seed % 2 == 0:  # no empty chunk: strictly one at a time
+            # Before a chunk is read, what was read and is earlier than its start has been
+            # yielded, and nothing else.
+            read = np.concatenate([chunks[c][1] for c in order[:k]])
+            assert sum(len(b) for b in yielded) == np.sum(read[:, 0] < starts[k])
+        rows = chunks[order[k]][1]
+        return rows, len(rows)
 
-    for block in _merged_chunks(starts, load):
+    for block in _merged_chunks(starts, load, np.concatenate, batch):
         yielded.append(block)
     got = np.concatenate(yielded) if yielded else np.empty((0, 5), np.int64)
     rows = np.concatenate([r for _, r in chunks])

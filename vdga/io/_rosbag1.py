@@ -46,6 +46,9 @@ _IDX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
 #: number (chunk-info order), position among the chunk's entries of that connection, offset
 #: of the message record in the decompressed chunk.
 T, RANK, CHUNK, SEQ, OFFSET = range(5)
+#: Index entries read ahead (over chunks) per block of the merge: big enough that numpy's
+#: per-call costs are paid per block, not per chunk (~100 messages); 40 bytes each.
+_BATCH = 4096
 
 #: The rosbags (major, minor) series whose reader internals this module copies.
 TESTED_ROSBAGS = (0, 11)
@@ -81,37 +84,55 @@ def compact_index_supported() -> bool:
 
 
 def _merged_chunks(
-    starts: Sequence[int], load: Callable[[int], np.ndarray]
+    starts: Sequence[int],
+    load: Callable[[int], tuple[Any, int]],
+    to_rows: Callable[[list[Any]], np.ndarray],
+    batch: int = _BATCH,
 ) -> Generator[np.ndarray, None, None]:
-    """Blocks of index entries in merge order, reading the chunks one at a time.
+    """Blocks of index entries in merge order, reading the chunks in order of start time.
 
     Parameters
     ----------
     starts : sequence of int
         Start time (ns) of each chunk to read, in reading order (non-decreasing).
     load : callable
-        ``load(k)``: the entries of the ``k``-th chunk, (N, 5) int64 rows with the columns
-        :data:`T`, :data:`RANK`, :data:`CHUNK`, :data:`SEQ`, :data:`OFFSET`, every time
-        >= ``starts[k]``.
+        ``load(k)``: ``(raw, n)``, the ``k``-th chunk's entries in any form and their number.
+    to_rows : callable
+        ``to_rows([raw, ...])``: the entries of those chunks as (N, 5) int64 rows with the
+        columns :data:`T`, :data:`RANK`, :data:`CHUNK`, :data:`SEQ`, :data:`OFFSET` (one
+        conversion for many small chunks: numpy's per-call cost is paid per batch); every
+        time of chunk ``k`` >= ``starts[k]``.
+    batch : int
+        Chunks are read ahead (at least one per step) until ``batch`` entries have been read
+        since the last block was yielded.
 
     Yields
     ------
     ndarray
         (M, 5) int64 rows sorted by (time, rank, chunk, seq): concatenated, the lexicographic
-        sort of all the chunks' entries. Before ``load(k)`` is called every entry earlier
-        than ``starts[k - 1]`` has been yielded; entries are held only until yielded.
+        sort of all the chunks' entries. A block holds every entry read so far that is
+        earlier than the next unread chunk's start (no later chunk can precede it; ties
+        wait for that chunk); the others wait in memory until a later block.
     """
     pool = np.empty((0, 5), np.int64)
-    n = len(starts)
-    for k in range(n + 1):
-        if pool.size:
-            ready = pool[:, T] < starts[k] if k < n else np.ones(len(pool), bool)
-            if ready.any():
-                out, pool = pool[ready], pool[~ready]
-                yield out[np.lexsort((out[:, SEQ], out[:, CHUNK], out[:, RANK], out[:, T]))]
+    n, k = len(starts), 0
+    while k < n or len(pool):
+        raws, waiting = [], 0
+        while k < n and (not raws or waiting < batch):
+            raw, m = load(k)
+            raws.append(raw)
+            waiting += m
+            k += 1
+        if raws:
+            new = to_rows(raws)
+            pool = np.concatenate([pool, new]) if len(pool) else new
         if k < n:
-            new = load(k)
-            pool = np.concatenate([pool, new]) if pool.size else new
+            ready = pool[:, T] < starts[k]
+            out, pool = pool[ready], pool[~ready]
+        else:
+            out, pool = pool, pool[:0]
+        if len(out):
+            yield out[np.lexsort((out[:, SEQ], out[:, CHUNK], out[:, RANK], out[:, T]))]
 
 
 class CompactReader1(_r1.Reader):
@@ -123,12 +144,14 @@ class CompactReader1(_r1.Reader):
 
     def _clear_tables(self) -> None:
         # Per chunk (chunk-info order): file position, first log time, one past the last,
-        # number of index records after the chunk data, and which connections it holds
+        # number of index records after the chunk data and of messages (the records' size),
+        # and which connections it holds
         # (bits, column = position of the connection in ``self.connections``).
         self._cpos = np.zeros(0, np.int64)
         self._cstart = np.zeros(0, np.int64)
         self._cend = np.zeros(0, np.int64)
         self._cnrec = np.zeros(0, np.int32)
+        self._cnmsg = np.zeros(0, np.int64)
         self._cbits = np.zeros((0, 0), np.uint8)
         self._ccol: dict[int, int] = {}
         self._released: set[int] = set()
@@ -188,6 +211,7 @@ class CompactReader1(_r1.Reader):
             start = np.empty(chunk_count, np.int64)
             end = np.empty(chunk_count, np.int64)
             nrec = np.empty(chunk_count, np.int32)
+            nmsg = np.empty(chunk_count, np.int64)
             has = np.zeros((chunk_count, len(self.connections)), bool)
             counts: dict[int, int] = {}
             for k in range(chunk_count):
@@ -195,6 +219,7 @@ class CompactReader1(_r1.Reader):
                 info = self.read_chunk_info()
                 pos[k], start[k], end[k] = info.pos, info.start_time, info.end_time
                 nrec[k] = len(info.connection_counts)
+                nmsg[k] = sum(info.connection_counts.values())
                 for cid, n in info.connection_counts.items():
                     counts[cid] = counts.get(cid, 0) + n
                     if n and (col := self._ccol.get(cid)) is not None:
@@ -202,6 +227,7 @@ class CompactReader1(_r1.Reader):
         except _r1.ReaderError as err:
             raise _r1.ReaderError(f"Bag index looks damaged: {err.args}") from None
         self._cpos, self._cstart, self._cend, self._cnrec = pos, start, end, nrec
+        self._cnmsg = nmsg
         self._cbits = np.packbits(has, axis=1)
         # One summary in place of rosbags' record per chunk: rosbags' start_time, end_time
         # and topics read only the first/last time and the per-connection counts from them.
@@ -228,14 +254,10 @@ class CompactReader1(_r1.Reader):
         return out
 
     def _read_chunk_index(
-        self,
-        cno: int,
-        ranks: dict[int, list[int]],
-        start: int | None,
-        stop: int | None,
-    ) -> tuple[np.ndarray, _r1.Chunk]:
-        """The chunk header of chunk ``cno`` and its entries for the connections in ``ranks``
-        (rows as in :func:`_merged_chunks`), restricted to ``[start, stop)``."""
+        self, cno: int, wanted: Collection[int]
+    ) -> tuple[_r1.Chunk, list[int], list[bytes]]:
+        """The header of chunk ``cno``, and the connection id and raw entries (12 bytes each)
+        of each of its index records whose connection is in ``wanted``."""
         assert self.bio
         bio = self.bio
         _ = bio.seek(int(self._cpos[cno]))
@@ -248,56 +270,83 @@ class CompactReader1(_r1.Reader):
         except KeyError:
             raise _r1.ReaderError(f"Compression {compression!r} is not supported.") from None
         _ = bio.seek(datasize, os.SEEK_CUR)
-        parts: dict[int, list[np.ndarray]] = {}
+        # The chunk's index records follow its data: read them in one go, sized from the
+        # chunk info's counts (read on where the records say more).
+        need = 55 * int(self._cnrec[cno]) + 12 * int(self._cnmsg[cno])
+        buf = bio.read(min(need, 1 << 24))  # a cap against garbage counts
+        i, conns, parts = 0, [], []
         for _ in range(int(self._cnrec[cno])):
-            conn, size = self._read_index_header()
-            if conn in ranks:
-                parts.setdefault(conn, []).append(
-                    np.frombuffer(_r1.read_bytes(bio, size), dtype=_IDX_DTYPE)
-                )
-            else:
-                _ = bio.seek(size, os.SEEK_CUR)
-        lo, hi = int(self._cstart[cno]), int(self._cend[cno])
-        blocks = []
-        for conn, recs in parts.items():
-            rec = np.concatenate(recs) if len(recs) > 1 else recs[0]
-            t = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
-            if t.size and (t.min() < lo or t.max() >= hi):
-                raise _r1.ReaderError(
-                    "Bag index looks damaged: a message time lies outside its chunk's times "
-                    f"(chunk at {int(self._cpos[cno])})"
-                )
-            seq = np.arange(t.size, dtype=np.int64)
-            keep = np.ones(t.size, bool)
-            if start is not None:
-                keep &= t >= start
-            if stop is not None:
-                keep &= t < stop
-            for rank in ranks[conn]:
-                block = np.empty((int(keep.sum()), 5), np.int64)
-                block[:, T], block[:, RANK], block[:, CHUNK] = t[keep], rank, cno
-                block[:, SEQ], block[:, OFFSET] = seq[keep], rec["offset"][keep]
-                blocks.append(block)
-        entries = np.concatenate(blocks) if blocks else np.empty((0, 5), np.int64)
-        return entries, _r1.Chunk(datasize, datapos, decompressor)
+            if len(buf) < i + 55:
+                buf += _r1.read_bytes(bio, i + 55 - len(buf))
+            conn, size = self._index_header(buf, i)
+            i += 55
+            if len(buf) < i + size:
+                buf += _r1.read_bytes(bio, i + size - len(buf))
+            if conn in wanted:
+                conns.append(conn)
+                parts.append(buf[i : i + size])
+            i += size
+        return _r1.Chunk(datasize, datapos, decompressor), conns, parts
 
-    def _read_index_header(self) -> tuple[int, int]:
-        """Connection id and data size of the index-data record at the file position (the
-        position is then at its data); rosbags' parse of the header fields and its checks."""
-        assert self.bio
-        buf = _r1.read_bytes(self.bio, 55)
+    def _rows(
+        self,
+        chunks: list[tuple[int, list[int], list[bytes]]],
+        ranks: dict[int, list[int]],
+        start: int | None,
+        stop: int | None,
+    ) -> np.ndarray:
+        """Index rows (as in :func:`_merged_chunks`) of ``(chunk number, connection ids, raw
+        entries)`` of several chunks, restricted to ``[start, stop)``; one numpy pass."""
+        cnos = [c for c, conns, _ in chunks for _ in conns]
+        conns = [x for _, cs, _ in chunks for x in cs]
+        parts = [x for _, _, ps in chunks for x in ps]
+        if not parts:
+            return np.empty((0, 5), np.int64)
+        rec = np.frombuffer(b"".join(parts), dtype=_IDX_DTYPE)
+        part = np.repeat(np.arange(len(parts)), [len(x) // 12 for x in parts])
+        cno = np.array(cnos, np.int64)[part]
+        t = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
+        if ((t < self._cstart[cno]) | (t >= self._cend[cno])).any():
+            raise _r1.ReaderError(
+                "Bag index looks damaged: a message time lies outside its chunk's times"
+            )
+        rows = np.empty((t.size, 5), np.int64)
+        rows[:, T], rows[:, CHUNK], rows[:, OFFSET] = t, cno, rec["offset"]
+        # The entries of one connection in one chunk keep their record order in SEQ
+        # (rosbags' stable sort).
+        rows[:, SEQ] = np.arange(t.size)
+        rows[:, RANK] = np.array([ranks[c][0] for c in conns], np.int64)[part]
+        extra = [  # a connection asked for more than once is merged once per rank
+            (rows[part == k], r) for k, c in enumerate(conns) for r in ranks[c][1:]
+        ]
+        if extra:
+            for sub, r in extra:
+                sub[:, RANK] = r
+            rows = np.concatenate([rows, *(sub for sub, _ in extra)])
+        if start is not None or stop is not None:
+            keep = np.ones(len(rows), bool)
+            if start is not None:
+                keep &= rows[:, T] >= start
+            if stop is not None:
+                keep &= rows[:, T] < stop
+            rows = rows[keep]
+        return rows
+
+    def _index_header(self, buf: bytes, at: int) -> tuple[int, int]:
+        """Connection id and data size of the index-data record whose 55-byte header is at
+        ``buf[at:]``; rosbags' parse of the header fields and its checks."""
         if not self.index_data_header_offsets:
             # rosbags' walk over the record header's fields (their order is not fixed).
-            (size,) = _r1.deserialize_uint32(buf, 0)
+            (size,) = _r1.deserialize_uint32(buf, at)
             assert size == 47
             i, connpos, countpos = 4, -1, -1
             while i < size:
-                char = buf[i + 6]
+                char = buf[at + i + 6]
                 if char == 61:  # ord(b'=')
-                    assert buf[i + 7] == 4
+                    assert buf[at + i + 7] == 4
                     i += 8
                 elif char == 114:  # ord(b'r')
-                    if (ver := buf[i + 8]) != 1:
+                    if (ver := buf[at + i + 8]) != 1:
                         raise _r1.ReaderError(f"IDXDATA version {ver} is not supported.")
                     i += 12
                 elif char == 110:  # ord(b'n')
@@ -309,9 +358,9 @@ class CompactReader1(_r1.Reader):
                     i += 14
             self.index_data_header_offsets = (connpos, countpos)
         connpos, countpos = self.index_data_header_offsets
-        (conn,) = _r1.deserialize_uint32(buf, connpos)
-        (count,) = _r1.deserialize_uint32(buf, countpos)
-        (size,) = _r1.deserialize_uint32(buf, 51)
+        (conn,) = _r1.deserialize_uint32(buf, at + connpos)
+        (count,) = _r1.deserialize_uint32(buf, at + countpos)
+        (size,) = _r1.deserialize_uint32(buf, at + 51)
         assert size == count * 12
         return conn, size
 
@@ -360,18 +409,36 @@ class CompactReader1(_r1.Reader):
         headers: dict[int, _r1.Chunk] = {}
         pending: dict[int, int] = {}
 
-        def load(k: int) -> np.ndarray:
+        def load(k: int) -> tuple[tuple[int, list[int], list[bytes]], int]:
             cno = int(cand[k])
-            entries, header = self._read_chunk_index(cno, ranks, start, stop)
-            if len(entries):
-                headers[cno], pending[cno] = header, len(entries)
-            return entries
+            header, conns, parts = self._read_chunk_index(cno, ranks)
+            headers[cno] = header
+            return (cno, conns, parts), sum(len(p) for p in parts) // 12
+
+        def to_rows(chunks: list[tuple[int, list[int], list[bytes]]]) -> np.ndarray:
+            rows = self._rows(chunks, ranks, start, stop)
+            lo = min(c for c, _, _ in chunks)
+            counts = np.bincount(
+                rows[:, CHUNK] - lo, minlength=max(c for c, _, _ in chunks) - lo + 1
+            )
+            for c, _, _ in chunks:
+                if n := int(counts[c - lo]):
+                    pending[c] = n
+                else:  # nothing of it in the window
+                    del headers[c]
+            return rows
 
         bio = self.bio
-        for block in _merged_chunks(starts, load):
-            cols = (block[:, T].tolist(), block[:, CHUNK].tolist(), block[:, OFFSET].tolist())
-            for time, cno, offset in zip(*cols, strict=True):
-                pos = int(self._cpos[cno])
+        for block in _merged_chunks(starts, load, to_rows):
+            cols = (
+                block[:, T].tolist(),
+                block[:, CHUNK].tolist(),
+                self._cpos[block[:, CHUNK]].tolist(),
+                block[:, OFFSET].tolist(),
+            )
+            for time, cno, pos, offset in zip(*cols, strict=True):
+                # Checked at every message, as rosbags does: another read of this reader
+                # may have replaced the decompressed chunk between two of ours.
                 if self.current_chunk[0] != pos:
                     self.current_chunk[1].close()
                     chunk_header = headers[cno]
@@ -392,8 +459,12 @@ class CompactReader1(_r1.Reader):
                 connection = connmap[header.get_uint32("conn")]
                 assert time == header.get_time("time")
                 yield connection, time, data
-            done, n = np.unique(block[:, CHUNK], return_counts=True)
-            for cno, k in zip(done.tolist(), n.tolist(), strict=True):
+            # Chunk numbers in a block are few and usually neighbours (a bincount over
+            # their range, not a sort).
+            lo = int(block[:, CHUNK].min())
+            counts = np.bincount(block[:, CHUNK] - lo)
+            done = np.flatnonzero(counts)
+            for cno, k in zip((done + lo).tolist(), counts[done].tolist(), strict=True):
                 pending[cno] -= k
                 if not pending[cno]:
                     del pending[cno], headers[cno]
