@@ -311,14 +311,49 @@ def test_tilt_correction_keeps_an_unbiased_imu_exact(full, tmp_path):
     assert len(rows) == len(depth_stamps(WALK))
 
 
-def test_a_recording_longer_than_the_memory_tested_length_gets_a_note(tmp_path, monkeypatch):
-    """Beyond the length measured under 500 MB the run says what memory to expect."""
-    import vdga.pipeline._process as P
+def test_a_long_recording_in_segments_gives_the_whole_walks_rows(tmp_path):
+    """A recording longer than pipeline.segment_s is processed a segment at a time: the same
+    rows, stamps, statuses, heights, strikes and phase labels as in one piece, normals still
+    on the true floor, a phase estimate on every labelled row, and nothing of the spilled
+    series left in the output."""
+    import dataclasses
 
-    bag, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=3.0))
-    res = process_recording(bag, tmp_path / "a", mount=mount, config=FAST)
-    assert not any("peak memory" in n for n in res.summary["notes"])
-    monkeypatch.setattr(P, "_MEMORY_NOTE_MINUTES", 0.02)  # 1.2 s
-    res = process_recording(bag, tmp_path / "b", mount=mount, config=FAST)
-    note = [n for n in res.summary["notes"] if "peak memory" in n]
-    assert len(note) == 1 and "recording is 0 min long" in note[0]
+    walk = Walk(duration_s=62.0)
+    bag, mount = write_walk(tmp_path / "long.bag", walk)
+    whole = process_recording(bag, tmp_path / "whole", mount=mount, config=FAST)
+    pipe = dataclasses.replace(FAST.pipeline, segment_s=20.0, segment_margin_s=10.0)
+    seg = process_recording(bag, tmp_path / "seg", mount=mount, config=FAST.replace(pipeline=pipe))
+    assert any("processed in 4 segments" in n for n in seg.summary["notes"])
+    assert not any("segments" in n for n in whole.summary["notes"])
+    assert seg.summary["tilt_correction"]["segments"] == 4
+    assert seg.summary["counts"] == whole.summary["counts"]
+    _, g_whole = _rows(tmp_path / "whole" / "ground.csv")
+    _, g_seg = _rows(tmp_path / "seg" / "ground.csv")
+    assert len(g_seg) == len(g_whole) == len(depth_stamps(walk))
+    for key in ("stamp_ns", "status", "height", "inliers"):
+        assert [r[key] for r in g_seg] == [r[key] for r in g_whole]
+    # True world normal (0, 0, 1) everywhere (a level floor).
+    nz = np.array([float(r["nz"]) for r in g_seg if r["status"] == "ok"])
+    assert nz.size > 0.9 * len(g_seg) and np.degrees(np.arccos(np.clip(nz, -1, 1))).max() < 1.0
+    _, r_whole = _rows(tmp_path / "whole" / "gait.csv")
+    _, r_seg = _rows(tmp_path / "seg" / "gait.csv")
+    assert len(r_seg) == len(r_whole) == len(imu_stamps(walk))
+    for key in ("stamp_ns", "voltage", "heel_strike", "phase_ref"):
+        assert [r[key] for r in r_seg] == [r[key] for r in r_whole]
+    gw, gs = whole.summary["gait"], seg.summary["gait"]
+    for key in ("heel_strikes", "strides", "strides_excluded", "labelled_share", "stride_s"):
+        assert gs[key] == gw[key]
+    # Strikes exactly every stride_s (1 s): the phase estimate of the segmented run, trained on
+    # its first segment, is as good on the rest of the walk.
+    model = gs["self_trained_model"]
+    assert model["trained_on"].startswith("segment 1 of 4")
+    assert model["by_features"]["imu"]["honest_pct"]["median_abs"] < 3.0
+    est = [r["phase"] for r in r_seg if r["phase_ref"]]
+    assert sum(e != "" for e in est) > 0.95 * len(est)
+    assert gs["phase_labels_vs_truth_pct"]["median_abs"] < 0.5
+    vs = seg.summary["ground"]["vs_truth"]
+    assert vs["frames_matched"] == whole.summary["ground"]["vs_truth"]["frames_matched"]
+    assert vs["normal_error_deg"]["median"] < 0.5
+    for out in ("whole", "seg"):
+        assert not list((tmp_path / out).rglob(".spill*"))
+        assert not list((tmp_path / out).rglob("*.bin"))

@@ -39,8 +39,10 @@ from vdga.gait._walks import (
     ProtocolResult,
     fit_phase_model,
     label_walk,
+    predict_rows,
     predict_walk,
     run_protocol,
+    warn_if_rate_differs,
 )
 
 __all__ = [
@@ -74,10 +76,12 @@ __all__ = [
     "phase_to_phasor",
     "phasor_to_phase",
     "plot_phase_error_histogram",
+    "predict_rows",
     "predict_walk",
     "run_protocol",
     "save_model",
     "strike_prediction_errors",
     "track_phase",
+    "warn_if_rate_differs",
     "wrap_phase_error",
 ]

@@ -80,6 +80,8 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         The hysteresis used.
     n_rejected_ : int
         Rising crossings discarded (debounce, spike or refractory period).
+    rejected_ns_ : ndarray, shape (n_rejected_,), int64
+        Stamp of the first sample at or above the threshold of each discarded crossing.
     """
 
     def __init__(
@@ -96,6 +98,12 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         self.refractory_s = refractory_s
         self.min_low_s = min_low_s
         self.min_high_s = min_high_s
+
+    def resolve_threshold(self, voltage_v: np.ndarray) -> tuple[float, float]:
+        """The threshold and hysteresis (volts) :meth:`detect` would use on this signal
+        (``"auto"`` resolved from its percentiles), so that pieces of one long signal can be
+        detected with the same levels."""
+        return self._resolve_threshold(np.asarray(voltage_v, dtype=np.float64))
 
     def _resolve_threshold(self, v: np.ndarray) -> tuple[float, float]:
         thr = parse_fsr_threshold(self.threshold_v)
@@ -154,18 +162,17 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         # Debounce: low for at least min_low_s before, loaded for at least min_high_s after
         # (a spike of a sample or two in swing is not a heel strike).
         fell = np.flatnonzero((state[1:] == 0) & (state[:-1] == 1)) + 1
-        keep = []
+        keep, rejected = [], []
         last = -np.inf
-        n_rejected = 0
         for k, idx in enumerate(i):
             j = np.searchsorted(fell, idx) - 1
             low_since = t_s[fell[j]] if j >= 0 else -np.inf
             high_until = t_s[fell[j + 1]] if j + 1 < fell.size else np.inf
             if t_s[idx] - low_since < self.min_low_s or high_until - t_s[idx] < self.min_high_s:
-                n_rejected += 1
+                rejected.append(idx)
                 continue
             if t_cross[k] - last < self.refractory_s:
-                n_rejected += 1
+                rejected.append(idx)
                 continue
             keep.append(k)
             last = t_cross[k]
@@ -174,5 +181,6 @@ class HeelStrikeDetector(BaseHeelStrikeDetector):
         self.hysteresis_v_ = hyst
         self.strike_index_ = i[keep]
         self.heel_strikes_ns_ = t[0] + np.rint(t_cross[keep] * 1e9).astype(np.int64)
-        self.n_rejected_ = int(n_rejected)
+        self.rejected_ns_ = t[np.asarray(rejected, dtype=int)]
+        self.n_rejected_ = len(rejected)
         return self

@@ -28,8 +28,10 @@ __all__ = [
     "ProtocolResult",
     "fit_phase_model",
     "label_walk",
+    "predict_rows",
     "predict_walk",
     "run_protocol",
+    "warn_if_rate_differs",
 ]
 
 #: Rows per block when a model predicts over a whole walk.
@@ -261,6 +263,14 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
         ``raw_phase`` (N,), ``phase`` (N,, tracked if the model has a tracker and ``track``),
         ``cadence_hz`` (N,, NaN without tracker).
     """
+    warn_if_rate_differs(model, walk)
+    tracker = PhaseTracker(model.tracker) if track and model.tracker is not None else None
+    t0 = int(walk.stamp_ns[0]) if walk.stamp_ns.size else 0
+    return predict_rows(model, walk, slice(None), tracker=tracker, t0_ns=t0)
+
+
+def warn_if_rate_differs(model: PhaseModel, walk: GaitWalk) -> None:
+    """Log a warning when the walk's IMU rate is not the model's (its lags are in samples)."""
     if walk.stamp_ns.size > 10:
         rate = 1e9 / np.median(np.diff(walk.stamp_ns), overwrite_input=True)
         if abs(rate / model.features.rate_hz - 1.0) > 0.05:
@@ -269,25 +279,55 @@ def predict_walk(model: PhaseModel, walk: GaitWalk, *, track: bool = True) -> di
                 "%s: IMU rate %.1f Hz differs from the model's %.1f Hz; its lags are off in time",
                 walk.name, rate, model.features.rate_hz,
             )  # fmt: skip
-    n = walk.stamp_ns.size
-    tracking = track and model.tracker is not None
+
+
+def predict_rows(
+    model: PhaseModel,
+    walk: GaitWalk,
+    rows: slice,
+    *,
+    tracker: PhaseTracker | None,
+    t0_ns: int,
+) -> dict:
+    """Prediction over a contiguous range of a walk's rows, with a running tracker.
+
+    The pieces of a walk predicted in order with one tracker give what :func:`predict_walk`
+    gives on the whole walk (its predictors see the rows around each piece, so a piece's
+    walk may be a segment of a longer one with margins).
+
+    Parameters
+    ----------
+    rows : slice
+        Rows of the walk, contiguous (``slice(None)``: all).
+    tracker : PhaseTracker or None
+        Fed the rows in order (its state carries over to the next call); None: untracked.
+    t0_ns : int
+        The tracker's time origin (the first row of the whole sequence).
+
+    Returns
+    -------
+    dict
+        ``raw_phase``, ``phase`` (tracked, or the raw phase without tracker) and
+        ``cadence_hz`` (NaN without tracker), each (n,) for the rows.
+    """
+    r0, r1, _ = rows.indices(walk.stamp_ns.size)
+    n = max(r1 - r0, 0)
     raw = np.full(n, np.nan)
-    if tracking:
+    if tracker is not None:
         phase, f = np.full(n, np.nan), np.full(n, np.nan)
-        tracker = PhaseTracker(model.tracker)
-        t0 = int(walk.stamp_ns[0]) if n else 0
     # Row blocks, each from its predictors to its tracked phase: the regression is row by
     # row and the tracker carries its state across blocks, so only the outputs grow with
     # the walk (the predictors, their standardised copies and the phasors do not).
     for b0 in range(0, n, _PREDICT_BLOCK):
-        sl = slice(b0, b0 + _PREDICT_BLOCK)
-        P, ok = _phasors(model, walk, sl)
+        sl = slice(b0, min(b0 + _PREDICT_BLOCK, n))
+        P, ok = _phasors(model, walk, slice(r0 + sl.start, r0 + sl.stop))
         if ok.any():
             raw[sl][ok] = phasor_to_phase(P[ok])
-        if tracking:
-            t_s = (np.asarray(walk.stamp_ns[sl], dtype=np.int64) - t0) / 1e9
+        if tracker is not None:
+            t_s = (np.asarray(walk.stamp_ns[r0 + sl.start : r0 + sl.stop], dtype=np.int64)
+                   - t0_ns) / 1e9  # fmt: skip
             track_block(tracker, t_s, P, phase[sl], f[sl])
-    if not tracking:
+    if tracker is None:
         phase, f = raw, np.full(n, np.nan)
     return {"raw_phase": raw, "phase": phase, "cadence_hz": f}
 

@@ -64,6 +64,17 @@ class PipelineConfig:
         times the stream's median interval counts as a gap in ``summary.json``.
     progress_every_s : float
         Seconds between progress reports (the terminal's progress bar).
+    segment_s : float
+        After the depth pass, the whole-walk stages (tilt correction, gait, metrics) work on
+        consecutive time segments of at most about this length, seconds, reading the pass's
+        series back from files, so that memory does not grow with the recording
+        (docs/pipeline.md "Memory"). A recording up to this long is one segment (every
+        stage sees the whole walk). On a longer one the tilt fit and the smoother run per
+        segment (each with its own accelerometer-bias estimate), and the self-trained phase
+        model trains on the first segment and is tested on the rest of the walk.
+    segment_margin_s : float
+        Seconds of data read on either side of a segment, so that the filters (which reach
+        ~20 s) and the gait features see the same samples as on the whole walk.
     """
 
     train_fraction: float = 0.6
@@ -79,6 +90,8 @@ class PipelineConfig:
     phase_bins: int = 50
     gap_factor: float = 2.0
     progress_every_s: float = 0.2
+    segment_s: float = 900.0
+    segment_margin_s: float = 60.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.train_fraction < 1.0:
@@ -103,5 +116,11 @@ class PipelineConfig:
                 )
         if not self.gap_factor > 1.0:
             raise ConfigError(f"gap_factor must be > 1, got {self.gap_factor}")
+        if not self.segment_s >= 10.0:
+            raise ConfigError(f"segment_s must be >= 10 seconds, got {self.segment_s}")
+        if not 0.0 <= self.segment_margin_s <= self.segment_s:
+            raise ConfigError(
+                f"segment_margin_s must lie in [0, segment_s], got {self.segment_margin_s}"
+            )
         if not self.progress_every_s > 0:
             raise ConfigError(f"progress_every_s must be > 0, got {self.progress_every_s}")

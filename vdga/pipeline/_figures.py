@@ -27,27 +27,28 @@ def cycle_profile(
     centre_pct : (bins,) bin centres, % of the cycle
     mean, std : (bins,) NaN for empty bins
     """
-    ok = np.isfinite(phase) & np.isfinite(values)
-    k = np.minimum((phase[ok] * bins).astype(int), bins - 1)
-    v = values[ok]
-    cnt = np.bincount(k, minlength=bins).astype(float)
-    s1 = np.bincount(k, weights=v, minlength=bins)
-    s2 = np.bincount(k, weights=v * v, minlength=bins)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = s1 / cnt
-        std = np.sqrt(np.maximum(s2 / cnt - mean**2, 0.0))
-    centre = (np.arange(bins) + 0.5) * 100.0 / bins
-    return centre, mean, std
+    from vdga.pipeline._gait_stage import PhaseProfile
+
+    return PhaseProfile(bins).add(phase, values).result()
 
 
-def _band(ax, phase, values, bins, color, label):
-    c, m, s = cycle_profile(phase, values, bins)
+def _plot_band(ax, profile, color, label):
+    c, m, s = profile
     ax.plot(c, m, color=color, label=label)
     ax.fill_between(c, m - s, m + s, color=color, alpha=0.2, linewidth=0)
 
 
+def _band(ax, phase, values, bins, color, label):
+    _plot_band(ax, cycle_profile(phase, values, bins), color, label)
+
+
 def write_figures(run: _Run, folder: Path) -> list[str]:
-    """Write the figures this recording allows; returns their file names."""
+    """Write the figures this recording allows; returns their file names.
+
+    Figures 26-27 come from the gait stage's across-the-cycle profiles (accumulated a
+    segment at a time), Figure 28 from the per-frame columns, Figure 29 from the phase
+    errors of the test part.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -56,9 +57,8 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
     folder.mkdir(parents=True, exist_ok=True)
     bins = run.config.pipeline.phase_bins
     g = run.gait
+    profiles = g.get("profiles") or {}
     written: list[str] = []
-    phase = g.get("phase_ref")
-    has_phase = phase is not None and np.isfinite(phase).any()
     title = run.recording.name
 
     def save(fig, name):
@@ -66,23 +66,18 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
         plt.close(fig)
         written.append(name)
 
-    if has_phase and run.fsr is not None:
-        from vdga.pipeline._gait_stage import fsr_voltage_at
-
-        # The voltage at the gait rows, made here (the gait stage does not keep it).
-        voltage = fsr_voltage_at(run, g["phase_t"])
+    if "voltage" in profiles:
         fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
-        _band(ax, phase, voltage, bins, "tab:orange", "FSR voltage (mean ± std)")
-        del voltage
+        _plot_band(ax, profiles["voltage"].result(), "tab:orange", "FSR voltage (mean ± std)")
         ax.set(xlabel="gait cycle [%]", ylabel="voltage [V]", xlim=(0, 100),
                title=f"Fig. 26 — FSR across the gait cycle ({title})")  # fmt: skip
         ax.legend(loc="upper right")
         save(fig, "fig26_fsr_cycle.png")
-    if has_phase and run.imu is not None:
+    if "gyro_x" in profiles:
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 6), sharex=True, layout="constrained")
-        for i, (axis, color) in enumerate(_XYZ):
-            _band(a1, phase, run.imu["gyro"][:, i], bins, color, f"ω_{axis}")
-            _band(a2, phase, run.imu["accel"][:, i], bins, color, f"s_{axis}")
+        for axis, color in _XYZ:
+            _plot_band(a1, profiles[f"gyro_{axis}"].result(), color, f"ω_{axis}")
+            _plot_band(a2, profiles[f"accel_{axis}"].result(), color, f"s_{axis}")
         a1.set(
             ylabel="angular velocity [rad/s]",
             title=f"Fig. 27 — IMU across the gait cycle ({title})",
@@ -91,11 +86,11 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
         a1.legend(loc="upper right", ncols=3)
         a2.legend(loc="upper right", ncols=3)
         save(fig, "fig27_imu_cycle.png")
-    fr = run.frames.arrays()
-    fphase = g.get("frame_phase")
-    if fphase is not None and fr["stamp_ns"].size:
-        nw = fr["normal_w"]
-        ok = (fr["status"] == STATUS_CODES["ok"]) & np.all(np.isfinite(nw), axis=1)
+    fp_store = getattr(run.gait_stage, "frame_phase", None)
+    if fp_store is not None and fp_store.n == run.frames.n and fp_store.n:
+        fphase = fp_store.column("phase")
+        nw = run.frames.column("normal_w")
+        ok = (run.frames.column("status") == STATUS_CODES["ok"]) & np.all(np.isfinite(nw), axis=1)
         if ok.sum() >= 2:
             mean_n = nw[ok].mean(axis=0)
             mean_n /= np.linalg.norm(mean_n)
@@ -110,9 +105,11 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
                    title=f"Fig. 28 — ground normal across the gait cycle ({title})")  # fmt: skip
             a1.legend(loc="center right", ncols=3, markerscale=4)
             _band(a2, fphase, err, bins, "tab:purple", "angle to the mean normal")
-            truth_err = getattr(run, "normal_error_truth_deg", None)
-            if truth_err is not None and np.isfinite(truth_err).any():
-                _band(a2, fphase, truth_err, bins, "black", "angle to the true normal")
+            errors = getattr(run, "frame_errors", None)
+            if errors is not None and errors.store is not None:
+                truth_err = errors.store.column("normal_err_deg")
+                if np.isfinite(truth_err).any():
+                    _band(a2, fphase, truth_err, bins, "black", "angle to the true normal")
             a2.set(xlabel="gait cycle [%]", ylabel="error [deg]", xlim=(0, 100))
             a2.legend(loc="upper right")
             save(fig, "fig28_normal_cycle.png")

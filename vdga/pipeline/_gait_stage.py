@@ -2,6 +2,21 @@
 
 Rows of gait.csv are the IMU samples; a recording without IMU but with an FSR gets one row per
 FSR sample instead (voltage, strikes and reference phase still mean something there).
+
+The stage works a time segment at a time (:mod:`vdga.pipeline._segments`):
+
+- :meth:`GaitStage.prelude`: heel strikes over the whole FSR, a segment at a time with the
+  same threshold (an ``"auto"`` threshold is resolved on the whole signal); the stride
+  statistics (they depend on the strikes only);
+- :meth:`GaitStage.segment`: the segment's own rows: phase labels, the phase model (given;
+  or, in the first segment, trained on the first part of the walk, see
+  :mod:`vdga.pipeline._phase_model`), its prediction with the tracker carried over from the
+  previous segment, gait.csv rows, the result columns (to files) and the figures' profiles;
+- :meth:`GaitStage.finish`: the whole walk's statistics, from the result columns read back
+  one or two at a time.
+
+A recording up to ``pipeline.segment_s`` long is one segment: then every step is what it is
+on the whole walk.
 """
 
 from __future__ import annotations
@@ -16,8 +31,9 @@ from vdga.pipeline._outputs import CsvTable
 
 if TYPE_CHECKING:
     from vdga.pipeline._process import _Run
+    from vdga.pipeline._segments import SegmentData
 
-__all__ = ["run_gait"]
+__all__ = ["GaitStage", "PhaseProfile"]
 
 #: Rows per block when gait.csv is formatted.
 _CSV_BLOCK = 8192
@@ -25,6 +41,45 @@ _CSV_BLOCK = 8192
 
 def _fmt(x: float, digits: int) -> str:
     return "" if x != x else f"{x:.{digits}f}"
+
+
+class PhaseProfile:
+    """Mean and std of a signal in equal bins of the gait cycle, accumulated piece by piece
+    (the across-the-cycle figures of a walk read a segment at a time).
+
+    Parameters
+    ----------
+    bins : int
+    """
+
+    def __init__(self, bins: int) -> None:
+        self.bins = int(bins)
+        self._cnt = np.zeros(self.bins)
+        self._s1 = np.zeros(self.bins)
+        self._s2 = np.zeros(self.bins)
+
+    def add(self, phase: np.ndarray, values: np.ndarray) -> PhaseProfile:
+        """Add samples: ``phase`` (N,) in cycles [0, 1) (NaN: not counted), ``values`` (N,)."""
+        ok = np.isfinite(phase) & np.isfinite(values)
+        k = np.minimum((phase[ok] * self.bins).astype(int), self.bins - 1)
+        v = values[ok]
+        self._cnt += np.bincount(k, minlength=self.bins)
+        self._s1 += np.bincount(k, weights=v, minlength=self.bins)
+        self._s2 += np.bincount(k, weights=v * v, minlength=self.bins)
+        return self
+
+    @property
+    def n(self) -> int:
+        return int(self._cnt.sum())
+
+    def result(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``centre_pct`` (bins,) bin centres in % of the cycle; ``mean``, ``std`` (bins,),
+        NaN for empty bins."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = self._s1 / self._cnt
+            std = np.sqrt(np.maximum(self._s2 / self._cnt - mean**2, 0.0))
+        centre = (np.arange(self.bins) + 0.5) * 100.0 / self.bins
+        return centre, mean, std
 
 
 def _nearest_rows(rows_t: np.ndarray, events_ns: np.ndarray) -> np.ndarray:
@@ -39,197 +94,369 @@ def _nearest_rows(rows_t: np.ndarray, events_ns: np.ndarray) -> np.ndarray:
     return np.where(ev - left <= right - ev, j - 1, np.minimum(j, rows_t.size - 1))
 
 
-def _ground_series(run: _Run):
-    """Per-frame ground estimates as the gait features' GroundSeries (IMU clock)."""
+def ground_series(frames: dict | None, timeshift_cam_imu_s: float):
+    """Per-frame ground estimates (a segment's frame columns) as the gait features'
+    GroundSeries (IMU clock); None with fewer than 2 frames."""
     from vdga.gait import GroundSeries
 
-    fr = run.frames.arrays()
-    if fr["stamp_ns"].size < 2:
+    if frames is None or frames["stamp_ns"].size < 2:
         return None
-    t = fr["stamp_ns"]
+    t = frames["stamp_ns"]
     keep = np.concatenate([[True], np.diff(t) > 0])
-    # Usually every frame is kept: then the series are the run's own columns, not copies.
+    # Usually every frame is kept: then the series are the segment's columns, not copies.
     sel = slice(None) if keep.all() else keep
     return GroundSeries.from_camera_stamps(
         t[sel],
-        fr["normal_c"][sel],
-        fr["height_m"][sel],
-        timeshift_cam_imu_s=run.mount.timeshift_cam_imu_s if run.mount else 0.0,
-        normal_w=fr["normal_w"][sel],
+        frames["normal_c"][sel],
+        frames["height_m"][sel],
+        timeshift_cam_imu_s=timeshift_cam_imu_s,
+        normal_w=frames["normal_w"][sel],
     )
 
 
-def run_gait(run: _Run) -> dict[str, Any]:
-    """Gait stage of one run; returns arrays for the figures and the ``gait`` summary.
+class GaitStage:
+    """The gait stage of one run (see the module docstring).
 
-    Per-sample arrays are kept only where a later stage reads them (``phase_t``,
-    ``phase_ref``, ``phase_est``, ``frame_phase``); the rest of gait.csv's columns are made
-    block by block.
+    Attributes
+    ----------
+    strikes : ndarray (M,) int64 or None
+        Heel strikes (FSR clock), after :meth:`prelude`.
+    series_ : dict or None
+        The last segment's own rows for Rerun: ``phase_t``, ``phase_ref``, ``phase_est``.
     """
-    from vdga.gait import HeelStrikeDetector, label_phase, label_walk
-    from vdga.pipeline._phase_model import recording_walk
 
-    cfg = run.config.gait
-    imu, fsr = run.imu, run.fsr
-    out: dict[str, Any] = {"summary": {}}
-    summ = out["summary"]
-    strikes = None
-    if fsr is not None:
-        det = HeelStrikeDetector(
-            threshold_v=cfg.fsr_threshold,
-            hysteresis_v=cfg.fsr_hysteresis_v,
-            refractory_s=cfg.refractory_s,
-        )
-        try:
-            det.detect(fsr["t"], fsr["v"])
-        except InputError as exc:
-            run.skip(f"heel strikes: {exc}")
+    def __init__(self, run: _Run) -> None:
+        self.run = run
+        self.summary: dict[str, Any] = {}
+        self.strikes: np.ndarray | None = None
+        self.series_: dict | None = None
+        self.rows: str | None = None
+        self.model = None  # vdga.pipeline._phase_model.PhaseModels
+        self._labelled = 0
+        self._n_rows = 0
+        self._table: CsvTable | None = None
+        self.results = None  # SpillColumns of the per-row results
+        self.frame_phase = None  # SpillColumns of the per-frame reference phase
+        bins = run.config.pipeline.phase_bins
+        self.profiles: dict[str, PhaseProfile] = {}
+        self._bins = bins
+        self._truth_strikes: list[np.ndarray] = []
+        self._has_truth_strikes = False
+        self._has_truth_phase = False
+
+    # -- before the segments -----------------------------------------------------------------
+
+    def prelude(self) -> None:
+        """Heel strikes, stride statistics, and which rows gait.csv has."""
+        from vdga.gait import label_phase
+
+        run = self.run
+        cfg = run.config.gait
+        summ = self.summary
+        if run.fsr is not None:
+            try:
+                strikes, det = self._detect()
+            except InputError as exc:
+                run.skip(f"heel strikes: {exc}")
+            else:
+                self.strikes = strikes
+                summ["fsr_threshold_v"] = float(det["threshold_v"])
+                summ["heel_strikes"] = int(strikes.size)
+                summ["heel_strikes_rejected"] = int(det["rejected"])
+                if strikes.size < 2:
+                    run.skip("phase labels: fewer than 2 heel strikes")
         else:
-            strikes = det.heel_strikes_ns_
-            summ["fsr_threshold_v"] = float(det.threshold_v_)
-            summ["heel_strikes"] = int(strikes.size)
-            summ["heel_strikes_rejected"] = int(det.n_rejected_)
-            if strikes.size < 2:
-                run.skip("phase labels: fewer than 2 heel strikes")
-    else:
-        run.skip("phase labels and heel strikes: no FSR")
-    out["heel_strikes_ns"] = strikes
-    if imu is not None:
-        rows_t = imu["t"]
-        summ["rows"] = "imu"
-    elif fsr is not None:
-        rows_t = fsr["t"]
-        summ["rows"] = "fsr"
-        run.notes.append("gait.csv has one row per FSR sample (no IMU in the recording)")
-    else:
-        run.skip("gait.csv: no IMU and no FSR")
-        return out
-    # The IMU rows as the gait area's walk: its labels (below) are the phase model's too.
-    walk = (
-        recording_walk(run, _ground_series(run) if run.frames.n else None, strikes)
-        if imu is not None
-        else None
-    )
-    # The reference phase at the rows, and at the depth frames (for Figure 28).
-    phase_ref = np.full(rows_t.shape, np.nan)
-    labels = None
-    if strikes is not None and strikes.size >= 2:
-        # The same labels either way (label_walk labels the walk's IMU stamps from its
-        # heel_strike_ns with these settings).
-        labels = (
-            label_walk(walk, cfg)[1]
-            if walk is not None
-            else label_phase(
-                rows_t,
-                strikes,
+            run.skip("phase labels and heel strikes: no FSR")
+        if run.imu is not None:
+            self.rows = "imu"
+        elif run.fsr is not None:
+            self.rows = "fsr"
+            run.notes.append("gait.csv has one row per FSR sample (no IMU in the recording)")
+        else:
+            run.skip("gait.csv: no IMU and no FSR")
+            return
+        summ["rows"] = self.rows
+        if self.labelling:
+            # The strides (and which are accepted) depend on the strikes only.
+            lab = label_phase(
+                np.zeros(0, np.int64),
+                self.strikes,
                 min_stride_s=cfg.min_stride_s,
                 max_stride_s=cfg.max_stride_s,
                 max_stride_ratio=cfg.max_stride_ratio,
             )
-        )
-        phase_ref = labels.phase
-        stride_s = labels.stride_s[labels.stride_ok]
-        summ["strides"] = int(labels.stride_ok.size)
-        summ["strides_excluded"] = int(labels.n_excluded)
-        summ["labelled_share"] = float(np.isfinite(phase_ref).mean())
-        if stride_s.size:
-            summ["stride_s"] = {
-                "median": float(np.median(stride_s)),
-                "mean": float(stride_s.mean()),
-                "std": float(stride_s.std()),
+            self.n_strides = int(lab.stride_ok.size)
+            stride_s = lab.stride_s[lab.stride_ok]
+            summ["strides"] = self.n_strides
+            summ["strides_excluded"] = int(lab.n_excluded)
+            self._summ_labels_at = len(summ)
+            if stride_s.size:
+                self._stride_stats = {
+                    "median": float(np.median(stride_s)),
+                    "mean": float(stride_s.mean()),
+                    "std": float(stride_s.std()),
+                }
+        from vdga.pipeline._phase_model import PhaseModels
+
+        self.model = PhaseModels(run, self)
+        self._table = CsvTable(run.work / "gait.csv", GAIT_COLUMNS)
+
+    @property
+    def labelling(self) -> bool:
+        """Whether there are phase labels (at least 2 heel strikes)."""
+        return self.strikes is not None and self.strikes.size >= 2
+
+    def _detect(self) -> tuple[np.ndarray, dict]:
+        """Heel strikes over the whole FSR: one detection on a one-segment run, else one per
+        segment (its margins included, its own strikes kept) with the whole signal's
+        threshold."""
+        from vdga.gait import HeelStrikeDetector
+
+        run = self.run
+        cfg = run.config.gait
+        fsr = run.fsr
+        kw = {"hysteresis_v": cfg.fsr_hysteresis_v, "refractory_s": cfg.refractory_s}
+        segs = run.segments
+        if len(segs) == 1:
+            b = fsr.read(0, fsr.n)
+            det = HeelStrikeDetector(threshold_v=cfg.fsr_threshold, **kw).detect(b["t"], b["v"])
+            return det.heel_strikes_ns_, {
+                "threshold_v": det.threshold_v_,
+                "rejected": det.n_rejected_,
             }
-            summ["cadence_strides_per_min"] = float(60.0 / np.median(stride_s))
-        fr_t = run.frames.arrays()["stamp_ns"]
-        if fr_t.size:
-            out["frame_phase"] = label_phase(
+        thr, hyst = HeelStrikeDetector(threshold_v=cfg.fsr_threshold, **kw).resolve_threshold(
+            fsr.column("v")
+        )
+        kw["hysteresis_v"] = hyst
+        parts, rejected = [], 0
+        for seg, ((lo, hi), _) in zip(segs, run.ranges["fsr"], strict=True):
+            if hi - lo < 2:
+                continue
+            b = fsr.read(lo, hi)
+            det = HeelStrikeDetector(threshold_v=thr, **kw).detect(b["t"], b["v"])
+            own = (det.heel_strikes_ns_ >= seg.core_lo_ns) & (det.heel_strikes_ns_ < seg.core_hi_ns)
+            parts.append(det.heel_strikes_ns_[own])
+            rejected += int(
+                ((det.rejected_ns_ >= seg.core_lo_ns) & (det.rejected_ns_ < seg.core_hi_ns)).sum()
+            )
+        strikes = np.concatenate(parts) if parts else np.zeros(0, np.int64)
+        return strikes, {"threshold_v": thr, "rejected": rejected}
+
+    # -- one segment ---------------------------------------------------------------------------
+
+    def segment(self, data: SegmentData) -> None:
+        """Labels, phase estimate, gait.csv rows and result columns of one segment."""
+        from vdga.gait import label_phase, label_walk
+        from vdga.pipeline._phase_model import recording_walk
+
+        run = self.run
+        cfg = run.config.gait
+        self.series_ = None
+        if self.rows is None:
+            return
+        src = data.imu if self.rows == "imu" else data.fsr
+        core = data.imu_core if self.rows == "imu" else data.fsr_core
+        if src is None:
+            return
+        rows_all = src["t"]
+        rt = rows_all[core]
+        walk = None
+        if self.rows == "imu":
+            ground = (
+                ground_series(data.frames, run.mount.timeshift_cam_imu_s if run.mount else 0.0)
+                if data.frames is not None
+                else None
+            )
+            walk = recording_walk(run, data, ground, self.strikes)
+        phase_ref_all = np.full(rows_all.shape, np.nan)
+        labels = None
+        if self.labelling:
+            # The same labels either way (label_walk labels the walk's IMU stamps from its
+            # heel_strike_ns with these settings).
+            labels = (
+                label_walk(walk, cfg)[1]
+                if walk is not None
+                else label_phase(
+                    rows_all,
+                    self.strikes,
+                    min_stride_s=cfg.min_stride_s,
+                    max_stride_s=cfg.max_stride_s,
+                    max_stride_ratio=cfg.max_stride_ratio,
+                )
+            )
+            phase_ref_all = labels.phase
+            self._frame_phase(data)
+        phase_ref = phase_ref_all[core]
+        self._labelled += int(np.isfinite(phase_ref).sum())
+        self._n_rows += int(rt.size)
+        cols: dict[str, np.ndarray] = {"t": rt, "phase_ref": phase_ref}
+        truth_ref = self._truth(data, rt)
+        if truth_ref is not None:
+            cols["truth_phase"] = truth_ref
+        phase_est = None
+        if walk is not None and self.model is not None:
+            pred = self.model.segment(data, walk, labels, core)
+            cols.update(pred)
+            phase_est = self.model.phase_column(pred)
+        if self.results is None:
+            spec = {k: (v.dtype, ()) for k, v in cols.items()}
+            self.results = run._store("gait_rows", spec)
+        self.results.extend(**cols)
+        self._write_rows(data, rows_all, core, phase_ref, phase_est)
+        self._profiles(data, src, core, phase_ref)
+        self.series_ = {"phase_t": rt, "phase_ref": phase_ref, "phase_est": phase_est}
+
+    def _frame_phase(self, data: SegmentData) -> None:
+        """The reference phase at the segment's own depth frames (Figure 28)."""
+        from vdga.gait import label_phase
+
+        run = self.run
+        cfg = run.config.gait
+        if data.frames is None:
+            return
+        fr_t = data.frames["stamp_ns"][data.frames_core]
+        if self.frame_phase is None:
+            self.frame_phase = run._store("frame_phase", {"phase": (np.float64, ())})
+        self.frame_phase.extend(
+            phase=label_phase(
                 fr_t + run.shift_ns,
-                strikes,
+                self.strikes,
                 min_stride_s=cfg.min_stride_s,
                 max_stride_s=cfg.max_stride_s,
                 max_stride_ratio=cfg.max_stride_ratio,
             ).phase
-    out["phase_t"] = rows_t
-    out["phase_ref"] = phase_ref
-    out["labels"] = labels
-    _truth_gait(run, out, rows_t, strikes)
+        )
 
-    phase_est = None
-    if walk is not None:
-        from vdga.pipeline._phase_model import estimate_phase
+    def _truth(self, data: SegmentData, rt: np.ndarray) -> np.ndarray | None:
+        """The simulator's phase at the segment's own rows (NaN where no truth sample lies
+        within 5 ms), and its true heel strikes collected."""
+        truth = data.truth
+        if truth is None:
+            return None
+        seg = data.seg
+        if truth.heel_strike_ns is not None:
+            self._has_truth_strikes = True
+            hs = np.asarray(truth.heel_strike_ns, dtype=np.int64)
+            self._truth_strikes.append(hs[(hs >= seg.core_lo_ns) & (hs < seg.core_hi_ns)])
+        if truth.gait_phase is None or not self.labelling:
+            return None
+        self._has_truth_phase = True
+        t_true, ph_true = truth.gait_phase
+        t_true = np.asarray(t_true, dtype=np.int64)
+        ph_true = np.asarray(ph_true, dtype=float)
+        ref = np.full(rt.shape, np.nan)
+        if t_true.size == 0:
+            return ref
+        for i in range(0, rt.size, _CSV_BLOCK):  # block by block: bounded temporaries
+            r = rt[i : i + _CSV_BLOCK]
+            j = np.clip(np.searchsorted(t_true, r), 0, t_true.size - 1)
+            close = np.abs(t_true[j] - r) <= 5_000_000  # same sample within 5 ms
+            ref[i : i + r.size] = np.where(close, ph_true[j], np.nan)
+        return ref
 
-        phase_est = estimate_phase(run, out, walk)
-    out["phase_est"] = phase_est
-    # Only the phase model reads the labels (phase_ref is their phase).
-    del out["labels"], labels, walk
-    _write_gait_csv(run, rows_t, phase_ref, phase_est, strikes)
-    return out
-
-
-def fsr_voltage_at(run: _Run, rows_t: np.ndarray) -> np.ndarray:
-    """Heel FSR voltage (V) interpolated at some rows' stamps; NaN outside it or without FSR."""
-    fsr = run.fsr
-    if fsr is None:
-        return np.full(rows_t.shape, np.nan)
-    return np.interp(rows_t, fsr["t"], fsr["v"], left=np.nan, right=np.nan)
-
-
-def _write_gait_csv(
-    run: _Run,
-    rows_t: np.ndarray,
-    phase_ref: np.ndarray,
-    phase_est: np.ndarray | None,
-    strikes: np.ndarray | None,
-) -> None:
-    """gait.csv, block by block: the voltage, strike flag and time columns are made per block
-    (whole-walk arrays of them, and the strings of a whole walk's rows (~25 MB per 10
-    minutes), would grow with the recording)."""
-    struck = _nearest_rows(rows_t, strikes) if strikes is not None else np.zeros(0, dtype=int)
-    with CsvTable(run.work / "gait.csv", GAIT_COLUMNS) as table:
-        for i in range(0, rows_t.size, _CSV_BLOCK):
+    def _write_rows(
+        self,
+        data: SegmentData,
+        rows_all: np.ndarray,
+        core: slice,
+        phase_ref: np.ndarray,
+        phase_est: np.ndarray | None,
+    ) -> None:
+        """gait.csv rows of the segment's own rows, block by block (strings of a whole walk's
+        rows, ~25 MB per 10 minutes, are never held)."""
+        run = self.run
+        strikes = self.strikes
+        c0, c1, _ = core.indices(rows_all.size)
+        # The row nearest to each strike among the rows the segment read (its margins reach
+        # past the strikes near its ends), flagged when it is one of its own.
+        struck = _nearest_rows(rows_all, strikes) if strikes is not None else np.zeros(0, int)
+        struck = struck[(struck >= c0) & (struck < c1)] - c0
+        rt = rows_all[core]
+        fsr = data.fsr
+        for i in range(0, rt.size, _CSV_BLOCK):
             sl = slice(i, i + _CSV_BLOCK)
-            rt = rows_t[sl]
+            r = rt[sl]
             # t on the camera clock (IMU and FSR stamps are shifted back by the timeshift).
-            t_s = (rt - run.shift_ns - run.t0_ns) / NS_PER_S
-            voltage = fsr_voltage_at(run, rt)
-            flag = np.zeros(rt.shape, dtype=np.int8)
-            flag[struck[(struck >= i) & (struck < i + rt.size)] - i] = 1
-            est = phase_est[sl] if phase_est is not None else np.full(rt.shape, np.nan)
-            table.add_many(
+            t_s = (r - run.shift_ns - run.t0_ns) / NS_PER_S
+            voltage = (
+                np.interp(r, fsr["t"], fsr["v"], left=np.nan, right=np.nan)
+                if fsr is not None and fsr["t"].size
+                else np.full(r.shape, np.nan)
+            )
+            flag = np.zeros(r.shape, dtype=np.int8)
+            flag[struck[(struck >= i) & (struck < i + r.size)] - i] = 1
+            est = phase_est[sl] if phase_est is not None else np.full(r.shape, np.nan)
+            self._table.add_many(
                 [
                     (_fmt(a, 6), int(s), _fmt(v, 4), int(h), _fmt(p, 5), _fmt(e, 5))
                     for a, s, v, h, p, e in zip(
-                        t_s.tolist(), rt.tolist(), voltage.tolist(), flag.tolist(),
+                        t_s.tolist(), r.tolist(), voltage.tolist(), flag.tolist(),
                         phase_ref[sl].tolist(), est.tolist(),
                         strict=False,
                     )
                 ]
             )  # fmt: skip
 
-
-def _truth_gait(run: _Run, out: dict, rows_t: np.ndarray, strikes: np.ndarray | None) -> None:
-    """Heel-strike timing and label error against the simulator's truth, when present."""
-    from vdga.gait import evaluate_phase, evaluate_strike_timing
-
-    truth = run.truth
-    summ = out["summary"]
-    if truth is None:
-        return
-    if truth.heel_strike_ns is not None and strikes is not None:
-        summ["heel_strike_timing_vs_truth_ms"] = evaluate_strike_timing(
-            strikes, np.asarray(truth.heel_strike_ns, dtype=np.int64)
-        )
-    if truth.gait_phase is not None and np.isfinite(out["phase_ref"]).any():
-        t_true, ph_true = truth.gait_phase
-        t_true = np.asarray(t_true, dtype=np.int64)
-        ph_true = np.asarray(ph_true, dtype=float)
-        ref = np.empty(rows_t.shape)
-        for i in range(0, rows_t.size, _CSV_BLOCK):  # block by block: bounded temporaries
-            rt = rows_t[i : i + _CSV_BLOCK]
-            j = np.clip(np.searchsorted(t_true, rt), 0, max(t_true.size - 1, 0))
-            close = np.abs(t_true[j] - rt) <= 5_000_000  # same sample within 5 ms
-            ref[i : i + rt.size] = np.where(close, ph_true[j], np.nan)
-        try:
-            err, _ = evaluate_phase(ref, out["phase_ref"])
-        except VdgaError:
+    def _profiles(self, data: SegmentData, src: dict, core: slice, phase_ref: np.ndarray) -> None:
+        """The across-the-cycle profiles of Figures 26-27 (FSR voltage, gyro, accel)."""
+        if not np.isfinite(phase_ref).any():
             return
-        summ["phase_labels_vs_truth_pct"] = err.as_percent()
+        run = self.run
+        fsr = data.fsr
+
+        def add(name: str, values: np.ndarray) -> None:
+            self.profiles.setdefault(name, PhaseProfile(self._bins)).add(phase_ref, values)
+
+        if run.fsr is not None and fsr is not None and fsr["t"].size:
+            rt = src["t"][core]
+            add("voltage", np.interp(rt, fsr["t"], fsr["v"], left=np.nan, right=np.nan))
+        if self.rows == "imu":
+            for i, axis in enumerate("xyz"):
+                add(f"gyro_{axis}", src["gyro"][core, i])
+                add(f"accel_{axis}", src["accel"][core, i])
+
+    # -- after the segments --------------------------------------------------------------------
+
+    def finish(self) -> dict[str, Any]:
+        """The ``gait`` summary and what the figures use."""
+        from vdga.gait import evaluate_phase, evaluate_strike_timing
+
+        if self._table is not None:
+            self._table.close()
+            self._table = None
+        summ = self.summary
+        out: dict[str, Any] = {"summary": summ, "heel_strikes_ns": self.strikes}
+        if self.rows is None:
+            return out
+        if self.labelling:
+            # The keys in the order of the whole-walk stage's summary.
+            items = list(summ.items())
+            at = self._summ_labels_at
+            extra = {"labelled_share": self._labelled / self._n_rows if self._n_rows else 0.0}
+            if hasattr(self, "_stride_stats"):
+                extra["stride_s"] = self._stride_stats
+                extra["cadence_strides_per_min"] = 60.0 / self._stride_stats["median"]
+            summ.clear()
+            summ.update(items[:at] + list(extra.items()) + items[at:])
+        res = self.results
+        if self._has_truth_strikes and self.strikes is not None:
+            summ["heel_strike_timing_vs_truth_ms"] = evaluate_strike_timing(
+                self.strikes, self.truth_strikes()
+            )
+        if self._has_truth_phase and res is not None and "truth_phase" in res.spec:
+            try:
+                err, _ = evaluate_phase(res.column("truth_phase"), res.column("phase_ref"))
+            except VdgaError:
+                pass
+            else:
+                summ["phase_labels_vs_truth_pct"] = err.as_percent()
+        if self.model is not None:
+            self.model.finish(out)
+        out["profiles"] = self.profiles
+        return out
+
+    def truth_strikes(self) -> np.ndarray:
+        """The simulator's heel strikes over the whole walk."""
+        if not self._truth_strikes:
+            return np.zeros(0, np.int64)
+        return np.concatenate(self._truth_strikes)

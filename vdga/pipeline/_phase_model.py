@@ -2,7 +2,9 @@
 
 Without ``--gait-model`` (and with phase labels from the FSR) the walk is split in time:
 the first ``train_fraction`` of its labelled IMU samples train a phasor regression, then
-``train_gap_s`` are left out, and the rest tests it. That is the honest protocol within one
+``train_gap_s`` are left out, and the rest tests it. On a recording processed in segments
+(longer than ``pipeline.segment_s``) the split is made in the first segment: it trains on
+the first ``train_fraction`` of that segment, and the rest of the walk tests. That is the honest protocol within one
 walk (contiguous blocks with a gap; no stride is in both sets), reported for the dissertation's
 two feature sets (X_a: IMU; X_b: IMU + ground, when the recording has depth) beside the
 dissertation's random 60/30 sample split on the same walk, which overstates accuracy.
@@ -19,7 +21,7 @@ from vdga._errors import VdgaError
 if TYPE_CHECKING:
     from vdga.pipeline._process import _Run
 
-__all__ = ["estimate_phase"]
+__all__ = ["PhaseModels", "recording_walk"]
 
 #: Most training rows a self-trained model is fitted on (6.7 minutes at 100 Hz): above it the
 #: training rows are thinned evenly (every k-th), so the fit's memory stops growing with the
@@ -41,15 +43,15 @@ def thin_rows(rows: np.ndarray, max_rows: int = MAX_TRAIN_ROWS) -> tuple[np.ndar
     return out, k
 
 
-def recording_walk(run: _Run, ground, strikes):
-    """This recording's gait data as the gait area's GaitWalk (labelled from our strikes).
+def recording_walk(run: _Run, data, ground, strikes):
+    """One segment's gait data as the gait area's GaitWalk (labelled from our strikes).
 
-    Its arrays are the run's (views, no copies); ``label_walk(walk, run.config.gait)`` gives
-    the stage's phase labels, cached in the walk so the phase model reuses them.
+    Its arrays are the segment's (views, no copies); ``label_walk(walk, run.config.gait)``
+    gives the stage's phase labels, cached in the walk so the phase model reuses them.
     """
     from vdga.gait import GaitWalk
 
-    imu, fsr = run.imu, run.fsr
+    imu, fsr = data.imu, data.fsr
     empty_t, empty_v = np.zeros(0, np.int64), np.zeros(0)
     return GaitWalk(
         name=run.recording.name,
@@ -73,42 +75,6 @@ def _errors(phase_ref: np.ndarray, phase: np.ndarray, mask: np.ndarray):
     return err.as_percent(), e
 
 
-def estimate_phase(run: _Run, out: dict[str, Any], walk) -> np.ndarray | None:
-    """Phase estimate per IMU row (or None), metrics into ``out["summary"]``.
-
-    ``walk`` is :func:`recording_walk` of the run (its ``ground`` None without depth).
-    """
-    from vdga.gait import load_model, predict_walk
-
-    ground = walk.ground
-    summ = out["summary"]
-    phase_ref = out["phase_ref"]
-    labelled = np.isfinite(phase_ref)
-    if run.model_path is not None:
-        model = load_model(run.model_path)
-        spec = model.features
-        if spec.uses_ground and ground is None:
-            run.skip(
-                f"phase estimate: model {run.model_path.name} needs ground features "
-                "and the recording has no ground estimates"
-            )
-            return None
-        phase = predict_walk(model, walk)["phase"]
-        info: dict[str, Any] = {"source": str(run.model_path), "features": spec.name}
-        if labelled.any():
-            try:
-                info["vs_labels_pct"], e = _errors(phase_ref, phase, labelled)
-                out["phase_errors"] = {spec.name: e}
-            except VdgaError as exc:
-                info["vs_labels_pct"] = f"not computed: {exc}"
-        summ["phase_model"] = info
-        return phase
-    if not labelled.any():
-        run.skip("phase estimate: no --gait-model and no phase labels to train one")
-        return None
-    return _self_trained(run, out, walk)
-
-
 def _thinned(fit, factors: list[int]):
     """``fit(walks, rows)`` with each walk's training rows thinned to MAX_TRAIN_ROWS."""
 
@@ -122,127 +88,266 @@ def _thinned(fit, factors: list[int]):
     return thinned_fit
 
 
-def _self_trained(run: _Run, out: dict[str, Any], walk) -> np.ndarray | None:
-    from functools import partial
+class PhaseModels:
+    """The phase models of a run's gait stage: fitted (or loaded) in the first segment,
+    predicting every segment's own rows with their trackers carried over, scored at the end
+    from the result columns (``raw_K``, ``phase_K``, ``cadence_K`` for model K)."""
 
-    from vdga.gait import (
-        FeatureSpec,
-        PhasorRegressor,
-        TrackerConfig,
-        evaluate_strike_prediction,
-        fit_phase_model,
-        predict_walk,
-        run_protocol,
-    )
+    def __init__(self, run: _Run, stage) -> None:
+        self.run = run
+        self.stage = stage
+        self.models: list = []  # (name, PhaseModel, PhaseTracker or None)
+        self.mode = "none"
+        self.report: dict[str, Any] = {}
+        self.main: int | None = None
+        if run.imu is None:
+            return
+        if run.model_path is not None:
+            from vdga.gait import load_model
 
-    cfg = run.config
-    pc = cfg.pipeline
-    ground = walk.ground
-    summ = out["summary"]
-    phase_ref = out["phase_ref"]
-    labels = out["labels"]
-    t = run.imu["t"]
-    labelled = np.isfinite(phase_ref)
-    # Split in time: the first train_fraction of the labelled samples train, a gap, the rest test.
-    tl = t[labelled]
-    t_split = tl[min(int(pc.train_fraction * tl.size), tl.size - 1)]
-    del tl
-    gap_ns = int(pc.train_gap_s * 1e9)
-    train = labelled & (t < t_split)
-    test = labelled & (t >= t_split + gap_ns)
-    strides_train = np.unique(labels.stride_index[train]).size
-    strides_test = np.unique(labels.stride_index[test]).size
-    if strides_train < pc.min_train_strides or strides_test < 1:
-        run.skip(
-            f"self-trained phase model: {strides_train} training / {strides_test} test strides "
-            f"(need >= {pc.min_train_strides} and >= 1)"
-        )
-        return None
-    main_name = cfg.gait.features
-    if FeatureSpec.parse(main_name).uses_ground and ground is None:
-        run.notes.append(
-            f"phase model features {main_name!r} need depth; used 'imu' (no ground estimates)"
-        )
-        main_name = "imu"
-    wanted = ["imu"] + (["imu+ground"] if ground is not None else [])
-    if main_name not in wanted:
-        wanted.append(main_name)
-    report: dict[str, Any] = {
-        "protocol": "honest: the first part of the walk trains, the rest (after a gap) tests",
-        "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2); "
-        "tracked: the gait area's phase-locked loop on it",
-        "train_until_s": float((t_split - t[0]) / 1e9),
-        "test_from_s": float((t_split + gap_ns - t[0]) / 1e9),
-        "train_strides": int(strides_train),
-        "test_strides": int(strides_test),
-        "train_samples": int(train.sum()),
-        "test_samples": int(test.sum()),
-        "by_features": {},
-    }
-    errors_hist: dict[str, np.ndarray] = {}
-    main_phase = None
-    # Heel-strike prediction is scored against the true strikes when the recording has them,
-    # else against the FSR's; only strikes inside the test part count.
-    truth = run.truth
-    strikes = (
-        np.asarray(truth.heel_strike_ns, dtype=np.int64)
-        if truth is not None and truth.heel_strike_ns is not None
-        else out.get("heel_strikes_ns")
-    )
-    t_test0 = t_split + gap_ns
-    thinned: list[int] = []  # the thinning factor of each fit (1: all rows)
-    for name in wanted:
-        # Fitted with the gait area's phase-locked loop: `phase` is the raw regression (the
-        # dissertation's estimate, also the gait.csv column), the tracked phase and cadence
-        # give the next heel strike.
-        fit = _thinned(
-            partial(
-                fit_phase_model, features=name, regressor=PhasorRegressor(), config=cfg.gait,
-                tracker=TrackerConfig(),
-            ),
-            thinned,
-        )  # fmt: skip
-        entry: dict[str, Any] = {}
-        try:
-            model = fit([walk], [train])
-            pred = predict_walk(model, walk)
-            del model
-            phase = pred["raw_phase"]
-            entry["honest_pct"], e = _errors(phase_ref, phase, test)
-            errors_hist[name] = e
-            entry["honest_tracked_pct"] = _errors(phase_ref, pred["phase"], test)[0]
-        except VdgaError as exc:
-            report["by_features"][name] = f"not computed: {exc}"
-            continue
-        if strikes is not None and strikes.size:
-            # The IMU stamps increase (the run sorts them): the test part is a tail, as views.
-            sel = slice(int(np.searchsorted(t, t_test0, side="left")), None)
-            hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t[-1])]
-            if hs.size and t[sel].size > 1:
-                pr = evaluate_strike_prediction(
-                    t[sel], pred["phase"][sel], pred["cadence_hz"][sel], hs
+            model = load_model(run.model_path)
+            if model.features.uses_ground and not (run.has_depth and run.frames.n >= 2):
+                run.skip(
+                    f"phase estimate: model {run.model_path.name} needs ground features "
+                    "and the recording has no ground estimates"
                 )
-                entry["next_strike_error_ms"] = {f"{h:g}s_before": v for h, v in pr.items()}
-        if name == main_name:
-            main_phase = phase
-        # Only the main phase column is kept: the thesis protocol's fit below is the stage's
-        # memory peak.
-        del pred, phase
-        try:
-            # The dissertation's protocol on the same walk (random 60/30 sample split).
-            entry["thesis_pct"] = run_protocol(
-                [walk], protocol="thesis", fit=fit, config=cfg.gait
-            ).raw_errors.as_percent()
-        except VdgaError as exc:
-            entry["thesis_pct"] = f"not computed: {exc}"
-        report["by_features"][name] = entry
-    report["phase_column"] = main_name if main_phase is not None else None
-    if max(thinned, default=1) > 1:
-        report["training_rows_thinned_every"] = max(thinned)
-        run.notes.append(
-            f"self-trained phase model: training rows thinned evenly to at most "
-            f"{MAX_TRAIN_ROWS} (every {max(thinned)}th) to bound memory"
+                return
+            self.mode = "given"
+            self._given = model
+        elif not stage.labelling:
+            run.skip("phase estimate: no --gait-model and no phase labels to train one")
+        else:
+            self.mode = "self"
+
+    # -- first segment: fit ------------------------------------------------------------------
+
+    def _start(self, data, walk, labels, core: slice) -> None:
+        from vdga.gait import PhaseTracker, warn_if_rate_differs
+
+        self.t0_ns = int(walk.stamp_ns[0]) if walk.stamp_ns.size else 0
+        if self.mode == "given":
+            model = self._given
+            del self._given
+            warn_if_rate_differs(model, walk)
+            tr = PhaseTracker(model.tracker) if model.tracker is not None else None
+            self.models = [(model.features.name, model, tr)]
+            self.main = 0
+            return
+        if self.mode == "self":
+            self._fit(data, walk, labels, core)
+
+    def _fit(self, data, walk, labels, core: slice) -> None:
+        from functools import partial
+
+        from vdga.gait import (
+            FeatureSpec,
+            PhaseTracker,
+            PhasorRegressor,
+            TrackerConfig,
+            fit_phase_model,
+            run_protocol,
         )
-    summ["self_trained_model"] = report
-    out["phase_errors"] = errors_hist
-    return main_phase
+
+        run = self.run
+        cfg = run.config
+        pc = cfg.pipeline
+        t = walk.stamp_ns
+        phase_ref = labels.phase
+        labelled = np.isfinite(phase_ref)
+        # Split in time: the first train_fraction of the labelled samples (of the first
+        # segment's own rows) train, a gap, the rest of the walk tests.
+        tl = t[core][labelled[core]]
+        if tl.size == 0:
+            self.mode = "none"
+            run.skip("phase estimate: no --gait-model and no phase labels to train one")
+            return
+        t_split = tl[min(int(pc.train_fraction * tl.size), tl.size - 1)]
+        del tl
+        gap_ns = int(pc.train_gap_s * 1e9)
+        train = labelled & (t < t_split)
+        self.t_split, self.gap_ns = int(t_split), gap_ns
+        self._test_strides = np.zeros(labels.stride_ok.size, bool)
+        strides_train = np.unique(labels.stride_index[train]).size
+        test0 = labelled & (t >= t_split + gap_ns)
+        test0[: core.start] = False
+        test0[core.stop :] = False
+        strides_test = np.unique(labels.stride_index[test0]).size
+        del test0
+        seg = data.seg
+        if strides_train < pc.min_train_strides or (seg.whole and strides_test < 1):
+            self.mode = "none"
+            run.skip(
+                f"self-trained phase model: {strides_train} training / {strides_test} test "
+                f"strides (need >= {pc.min_train_strides} and >= 1)"
+            )
+            return
+        ground = walk.ground
+        main_name = cfg.gait.features
+        if FeatureSpec.parse(main_name).uses_ground and ground is None:
+            run.notes.append(
+                f"phase model features {main_name!r} need depth; used 'imu' (no ground estimates)"
+            )
+            main_name = "imu"
+        wanted = ["imu"] + (["imu+ground"] if ground is not None else [])
+        if main_name not in wanted:
+            wanted.append(main_name)
+        self.main_name = main_name
+        self.report = {
+            "protocol": "honest: the first part of the walk trains, the rest (after a gap) tests",
+            "regressor": "PhasorRegressor (least squares on the phasor, dissertation 7.2.2); "
+            "tracked: the gait area's phase-locked loop on it",
+            "train_until_s": float((t_split - t[0]) / 1e9),
+            "test_from_s": float((t_split + gap_ns - t[0]) / 1e9),
+            "train_strides": int(strides_train),
+            "test_strides": 0,
+            "train_samples": int(train.sum()),
+            "test_samples": 0,
+            "by_features": {},
+        }
+        if not seg.whole:
+            self.report["trained_on"] = f"segment 1 of {seg.count} (pipeline.segment_s)"
+        self.wanted = wanted
+        self.thesis: dict[str, Any] = {}
+        self.thinned: list[int] = []  # the thinning factor of each fit (1: all rows)
+        for name in wanted:
+            # Fitted with the gait area's phase-locked loop: `phase` is the raw regression
+            # (the dissertation's estimate, also the gait.csv column), the tracked phase and
+            # cadence give the next heel strike.
+            fit = _thinned(
+                partial(
+                    fit_phase_model, features=name, regressor=PhasorRegressor(),
+                    config=cfg.gait, tracker=TrackerConfig(),
+                ),
+                self.thinned,
+            )  # fmt: skip
+            try:
+                model = fit([walk], [train])
+            except VdgaError as exc:
+                self.report["by_features"][name] = f"not computed: {exc}"
+                continue
+            try:
+                # The dissertation's protocol on the same walk (random 60/30 sample split;
+                # on a walk in segments, the first segment).
+                self.thesis[name] = run_protocol(
+                    [walk], protocol="thesis", fit=fit, config=cfg.gait
+                ).raw_errors.as_percent()
+            except VdgaError as exc:
+                self.thesis[name] = f"not computed: {exc}"
+            if name == main_name:
+                self.main = len(self.models)
+            self.models.append((name, model, PhaseTracker(model.tracker)))
+
+    # -- every segment -----------------------------------------------------------------------
+
+    def segment(self, data, walk, labels, core: slice) -> dict[str, np.ndarray]:
+        """The result columns of the segment's own rows (the same keys in every segment)."""
+        from vdga.gait import predict_rows
+
+        if data.seg.first:
+            self._start(data, walk, labels, core)
+        if self.mode == "self" and labels is not None:
+            t = walk.stamp_ns[core]
+            test = np.isfinite(labels.phase[core]) & (t >= self.t_split + self.gap_ns)
+            self._test_strides[labels.stride_index[core][test]] = True
+        out = {}
+        for k, (_, model, tracker) in enumerate(self.models):
+            pred = predict_rows(model, walk, core, tracker=tracker, t0_ns=self.t0_ns)
+            out[f"raw_{k}"] = pred["raw_phase"]
+            out[f"phase_{k}"] = pred["phase"]
+            out[f"cadence_{k}"] = pred["cadence_hz"]
+        return out
+
+    def phase_column(self, cols: dict[str, np.ndarray]) -> np.ndarray | None:
+        """gait.csv's phase: a given model's tracked phase, a self-trained one's raw phase."""
+        if self.main is None:
+            return None
+        return cols[f"{'phase' if self.mode == 'given' else 'raw'}_{self.main}"]
+
+    # -- the end: scores ---------------------------------------------------------------------
+
+    def finish(self, out: dict[str, Any]) -> None:
+        if self.mode == "given" and self.models:
+            self._finish_given(out)
+        elif self.mode == "self":
+            self._finish_self(out)
+
+    def _finish_given(self, out: dict[str, Any]) -> None:
+        res = self.stage.results
+        summ = out["summary"]
+        name = self.models[0][0]
+        info: dict[str, Any] = {"source": str(self.run.model_path), "features": name}
+        phase_ref = res.column("phase_ref")
+        labelled = np.isfinite(phase_ref)
+        if labelled.any():
+            try:
+                info["vs_labels_pct"], e = _errors(phase_ref, res.column("phase_0"), labelled)
+                out["phase_errors"] = {name: e}
+            except VdgaError as exc:
+                info["vs_labels_pct"] = f"not computed: {exc}"
+        summ["phase_model"] = info
+
+    def _finish_self(self, out: dict[str, Any]) -> None:
+        from vdga.gait import evaluate_strike_prediction
+
+        run = self.run
+        res = self.stage.results
+        summ = out["summary"]
+        report = self.report
+        pc = run.config.pipeline
+        t = res.column("t")
+        phase_ref = res.column("phase_ref")
+        t_test0 = self.t_split + self.gap_ns
+        test = np.isfinite(phase_ref) & (t >= t_test0)
+        report["test_strides"] = int(self._test_strides.sum())
+        report["test_samples"] = int(test.sum())
+        if report["test_strides"] < 1:
+            run.skip(
+                f"self-trained phase model: {report['train_strides']} training / 0 test "
+                f"strides (need >= {pc.min_train_strides} and >= 1)"
+            )
+            return
+        # Heel-strike prediction is scored against the true strikes when the recording has
+        # them, else against the FSR's; only strikes inside the test part count.
+        stage = self.stage
+        strikes = stage.truth_strikes() if stage._has_truth_strikes else stage.strikes
+        errors_hist: dict[str, np.ndarray] = {}
+        main_ok = False
+        by = report["by_features"]
+        fitted = {name: k for k, (name, _, _) in enumerate(self.models)}
+        for name in self.wanted:
+            if name not in fitted:
+                continue  # its fit failed: "not computed" is in the report already
+            k = fitted[name]
+            entry: dict[str, Any] = {}
+            try:
+                entry["honest_pct"], e = _errors(phase_ref, res.column(f"raw_{k}"), test)
+                errors_hist[name] = e
+                phase = res.column(f"phase_{k}")
+                entry["honest_tracked_pct"] = _errors(phase_ref, phase, test)[0]
+            except VdgaError as exc:
+                by[name] = f"not computed: {exc}"
+                continue
+            if strikes is not None and strikes.size:
+                # The IMU stamps increase (the run sorts them): the test part is a tail.
+                sel = slice(int(np.searchsorted(t, t_test0, side="left")), None)
+                hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t[-1])]
+                if hs.size and t[sel].size > 1:
+                    pr = evaluate_strike_prediction(
+                        t[sel], phase[sel], res.column(f"cadence_{k}")[sel], hs
+                    )
+                    entry["next_strike_error_ms"] = {f"{h:g}s_before": v for h, v in pr.items()}
+            del phase
+            entry["thesis_pct"] = self.thesis[name]
+            by[name] = entry
+            main_ok |= name == self.main_name
+        # The feature sets in the order they were tried.
+        report["by_features"] = {n: by[n] for n in self.wanted if n in by}
+        report["phase_column"] = self.main_name if main_ok else None
+        if max(self.thinned, default=1) > 1:
+            report["training_rows_thinned_every"] = max(self.thinned)
+            run.notes.append(
+                f"self-trained phase model: training rows thinned evenly to at most "
+                f"{MAX_TRAIN_ROWS} (every {max(self.thinned)}th) to bound memory"
+            )
+        summ["self_trained_model"] = report
+        out["phase_errors"] = errors_hist

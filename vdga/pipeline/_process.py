@@ -1,20 +1,23 @@
 """One streaming pass over one recording: ground per depth frame, gait per IMU sample.
 
-Order of work (memory stays constant in the number of depth frames, whose images are never
-kept; the IMU and FSR series and the per-frame results are kept whole, ~1.7 MB per minute of
-recording with the simulator's truth: docs/pipeline.md "Memory"):
+Order of work (memory stays constant in the recording's length: depth images are never kept,
+and the per-sample series go to files in the work folder, docs/pipeline.md "Memory"):
 
 1. inventory of the streams;
-2. one streaming pass over depth, IMU and FSR: the IMU and FSR samples are collected into
-   columns; depth frames wait in a short queue until the IMU covers them, then are estimated
-   in batches (orientation interpolated for a whole batch at once): ground plane per frame
-   with the IMU's gravity prior, world normal through the mount, one ground.csv row per frame,
-   the 3-D views to Rerun;
-3. the tilt correction of the world normals and ground.csv; then the simulator's truth (when
-   present) read as arrays, after the two largest stages so that they do not hold it;
-4. gait: heel strikes from the FSR, phase labels, a phase model (given, or trained on the
-   first part of this walk and evaluated on the rest), gait.csv; the series to Rerun;
-5. metrics against truth when the recording has it, figures, summary.json, config.yaml.
+2. one streaming pass over depth, IMU and FSR: the IMU and FSR samples and the per-frame
+   results are appended to column files (:class:`vdga.pipeline._spill.SpillColumns`); depth
+   frames wait in a short queue until the IMU covers them, then are estimated in batches
+   (orientation interpolated for a whole batch at once from the IMU samples still in
+   memory): ground plane per frame with the IMU's gravity prior, world normal through the
+   mount, the 3-D views to Rerun;
+3. heel strikes from the FSR (the gait stage's prelude);
+4. the whole-walk stages, one time segment at a time (:mod:`vdga.pipeline._segments`; a
+   recording up to ``pipeline.segment_s`` long is one segment): the tilt correction of the
+   world normals, ground.csv, the simulator's truth (when present) and the errors against
+   it, phase labels, the phase model (given, or trained on the first part of the walk and
+   evaluated on the rest), gait.csv, the series to Rerun;
+5. the statistics of the whole walk from the result columns (one column at a time),
+   figures, summary.json, config.yaml.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ from vdga.conventions import GROUND_COLUMNS, NS_PER_S, FrameStatus
 from vdga.geometry import MountCalibration
 from vdga.pipeline._frames import STATUS_CODES, FrameColumns
 from vdga.pipeline._outputs import CsvTable, OutputFolder, file_sha256, input_fingerprint
+from vdga.pipeline._segments import Segment, plan_segments, stream_ranges
+from vdga.pipeline._spill import SpillColumns
 from vdga.records import StreamKind
 
 __all__ = ["ProcessResult", "process_recording"]
@@ -50,9 +55,12 @@ _CSV_BLOCK = 8192
 #: the default 5 Hz): Rerun's writer otherwise falls behind a 15x-real-time pass and its queue
 #: grows with the recording (~55 MB on a 10-minute walk).
 _RRD_FLUSH_EVERY = 10
-#: Recordings longer than this (minutes) get a note on their memory (60 min: 393-419 MiB
-#: measured; the bound of 500 MB holds to ~80-110 min, docs/pipeline.md "Memory").
-_MEMORY_NOTE_MINUTES = 80
+#: The pass's IMU and FSR columns (the per-frame ones are FrameColumns' spec).
+_IMU_SPEC = {"t": (np.int64, ()), "quat": (np.float64, (4,)), "gyro": (np.float64, (3,)),
+             "accel": (np.float64, (3,))}  # fmt: skip
+_FSR_SPEC = {"t": (np.int64, ()), "v": (np.float64, ())}
+#: Seconds of truth read beyond a segment (its stamps are on the camera or the log clock).
+_TRUTH_MARGIN_NS = 1_000_000_000
 #: The truth fields the metrics and the gait stage use (TruthSeries names).
 _TRUTH_USED = ("camera_pose", "gait_phase", "heel_strike_ns", "ground_plane", "ground_visible")
 
@@ -80,17 +88,6 @@ class _PeriodicFlush:
         self._n += 1
         if self._n % self._every == 0:
             self._stream.flush()
-
-
-class _Columns(FrameColumns):
-    """Growable columns of any spec (the pass's IMU and FSR samples)."""
-
-    def __init__(self, spec: dict, capacity: int = 4096) -> None:
-        self._SPEC = spec
-        super().__init__(capacity)
-
-    def last(self, name: str):
-        return self._cols[name][self.n - 1]
 
 
 @dataclass
@@ -288,38 +285,47 @@ class _Run:
     # -- orchestration -------------------------------------------------------------------
 
     def run(self) -> dict[str, Any]:
+        t_start = time.perf_counter()
+        self._spill = self.work / ".spill"  # removed before the folder is published
+        self._stores: list[SpillColumns] = []
+        try:
+            self._run()
+            self._metrics()
+            self._figures()
+            self.timing["total"] = time.perf_counter() - t_start
+            return self._write_summary()
+        finally:
+            for store in self._stores:
+                store.close()
+            import shutil
+
+            shutil.rmtree(self._spill, ignore_errors=True)
+
+    def _store(self, name: str, spec: dict) -> SpillColumns:
+        store = SpillColumns(self._spill / name, spec)
+        self._stores.append(store)
+        return store
+
+    def _run(self) -> None:
         from vdga.io import TRUTH_TOPICS, open_recording
 
-        t_start = time.perf_counter()
         cfg = self.config
         with open_recording(self.recording, topics=cfg.topics) as rec:
             counts = {
                 k.value: int(rec.topics.get(cfg.topics.topic(k), (None, 0))[1]) for k in StreamKind
             }
             self.counts = counts
-            minutes = (rec.end_ns - rec.start_ns) / (60 * NS_PER_S)
-            if minutes > _MEMORY_NOTE_MINUTES:
-                # Memory grows 1.6-2.3 MiB per minute of recording (docs/pipeline.md
-                # "Memory"): say so before a long run rather than after.
-                note = (
-                    f"recording is {minutes:.0f} min long: peak memory grows up to ~2.3 MiB "
-                    f"per minute (up to ~{305 + 2.3 * minutes:.0f} MiB expected; under 500 MB "
-                    f"up to ~{_MEMORY_NOTE_MINUTES} min)"
-                )
-                logger.warning("%s: %s", self.recording.name, note)
-                self.notes.append(note)
             has_truth = any(str(topic).startswith("/truth/") for topic in rec.topics)
             want_truth = has_truth and cfg.pipeline.truth_metrics
-            # The truth is read after the tilt stage (the gait stage is the first to use it):
-            # until then only its topics' index is held, a third of what it reads into.
+            # The truth is read segment by segment after the pass; until then only its
+            # topics' index is held.
             truth_topics = (
                 {TRUTH_TOPICS[k] for k in (*_TRUTH_USED, "heel_strike") if k in TRUTH_TOPICS}
                 if want_truth
                 else set()
             )
-            self.truth = None
             self.camera = rec.camera or (self.mount.camera if self.mount else None)
-            self.frames = FrameColumns(max(counts["depth"], 16))
+            self.frames = self._store("frames", FrameColumns._SPEC)
             self.viz = self._open_viz()
             try:
                 kinds = set()
@@ -342,45 +348,44 @@ class _Run:
                 rec.release_index({cfg.topics.topic(k) for k in kinds} | truth_topics)
                 self._pass(rec, kinds, counts["depth"])
                 rec.release_index(truth_topics)  # the streamed topics' index goes now
+                self.frames.flush()
                 self.imu = self._finish_imu()
                 self.fsr = self._finish_fsr()
-                if StreamKind.DEPTH in kinds:
-                    self._tilt_correction()
-                    self._write_ground_csv()
-                if want_truth:
-                    t0 = time.perf_counter()
-                    # Only the truth the metrics use (the IMU's pose alone is ~8 MB per
-                    # 10 minutes).
-                    self.truth = rec.read_truth(_TRUTH_USED)
-                    self._tick("read_truth", t0)
-                # Nothing more is read: the bag's message index goes now (close is idempotent).
-                rec.close()
+                self._rec = rec if want_truth else None
+                if not want_truth:
+                    rec.close()  # nothing more is read: the bag's message index goes now
+                self.has_depth = StreamKind.DEPTH in kinds
+                self._plan_ranges()
                 self._gait()
-                self._log_series()
+                self._whole_walk()
             finally:
                 self._close_viz()
-        self._metrics()
-        self._figures()
-        self.timing["total"] = time.perf_counter() - t_start
-        return self._write_summary()
 
     # -- inputs --------------------------------------------------------------------------
 
-    def _finish_imu(self) -> dict[str, np.ndarray] | None:
-        """The IMU series collected by the pass, cleaned for interpolation and features."""
-        if self._imu_buf.n == 0:
+    def _finish_imu(self) -> SpillColumns | None:
+        """The IMU series collected by the pass, cleaned for interpolation and features
+        (its statistics in ``self.imu_stats``)."""
+        buf = self._imu_buf
+        buf.flush()
+        if buf.n == 0:
             return None
-        b = self._imu_buf.arrays()
-        t, q, g, a = b["t"], b["quat"], b["gyro"], b["accel"]
-        ok = np.isfinite(q).all(axis=1) & np.isfinite(g).all(axis=1) & np.isfinite(a).all(axis=1)
+        t = buf.column("t")
+        self.imu_stats = _gaps(t, self.config.pipeline.gap_factor)
+        ok = np.empty(buf.n, bool)
+        for lo, b in buf.blocks(("quat", "gyro", "accel")):
+            ok[lo : lo + len(b["quat"])] = (
+                np.isfinite(b["quat"]).all(axis=1)
+                & np.isfinite(b["gyro"]).all(axis=1)
+                & np.isfinite(b["accel"]).all(axis=1)
+            )
         self.summary["imu_nonfinite"] = int((~ok).sum())
-        stats = _gaps(t, self.config.pipeline.gap_factor)
         if _clean(t, ok):
             # Already clean (the usual case): the pass's columns are used as they are.
             self.summary["imu_duplicate_stamps"] = 0
-            self._imu_buf = _Columns(self._imu_buf._SPEC, 1)
-            return {"t": t, "quat": q, "gyro": g, "accel": a, "stats": stats}
-        # Interpolation needs strictly increasing stamps: sort, drop repeated stamps.
+            return buf
+        # Interpolation needs strictly increasing stamps: sort, drop repeated stamps (in
+        # memory: only a recording whose stamps need it pays for it).
         idx = np.flatnonzero(ok)[np.argsort(t[ok], kind="stable")]
         ts = t[idx]
         keep = np.concatenate([[True], np.diff(ts) > 0]) if ts.size else np.zeros(0, bool)
@@ -389,37 +394,39 @@ class _Run:
         if idx.size < 2:
             self.skip("IMU: fewer than 2 usable samples")
             return None
-        out = {
-            "t": t[idx],
-            "quat": q[idx],
-            "gyro": g[idx],
-            "accel": a[idx],
-            "stats": stats,
-        }
-        self._imu_buf = _Columns(self._imu_buf._SPEC, 1)  # the pass's copy is not needed now
+        return self._reordered(buf, "imu_clean", idx)
+
+    def _reordered(self, buf: SpillColumns, name: str, idx: np.ndarray) -> SpillColumns:
+        """A new store of the rows ``idx`` of ``buf`` (the old one's files are removed)."""
+        out = self._store(name, buf.spec)
+        whole = buf.read(0, buf.n)
+        out.extend(**{k: v[idx] for k, v in whole.items()})
+        del whole
+        out.flush()
+        buf.close()
         return out
 
-    def _finish_fsr(self) -> dict[str, np.ndarray] | None:
-        if self._fsr_buf.n == 0:
+    def _finish_fsr(self) -> SpillColumns | None:
+        buf = self._fsr_buf
+        buf.flush()
+        if buf.n == 0:
             return None
-        b = self._fsr_buf.arrays()
-        t, v = b["t"], b["v"]
+        t, v = buf.column("t"), buf.column("v")
         stats = _gaps(t, self.config.pipeline.gap_factor)
+        self.fsr_stats = stats
         ok = np.isfinite(v)
         if _clean(t, ok):
             # Already clean (the usual case): the pass's columns are used as they are.
             stats["nonfinite"] = 0
-            self._fsr_buf = _Columns(self._fsr_buf._SPEC, 1)
-            return {"t": t, "v": v, "stats": stats}
-        order = np.argsort(t[ok], kind="stable")
-        t, v = t[ok][order], v[ok][order]
-        keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
+            return buf
+        idx = np.flatnonzero(ok)[np.argsort(t[ok], kind="stable")]
+        ts = t[idx]
+        keep = np.concatenate([[True], np.diff(ts) > 0]) if ts.size else np.zeros(0, bool)
         if keep.sum() < 2:
             self.skip("FSR: fewer than 2 usable samples")
             return None
         stats["nonfinite"] = int((~ok).sum())
-        self._fsr_buf = _Columns(self._fsr_buf._SPEC, 1)  # the pass's copy is not needed now
-        return {"t": t[keep], "v": v[keep], "stats": stats}
+        return self._reordered(buf, "fsr_clean", idx[keep])
 
     # -- visualisation -------------------------------------------------------------------
 
@@ -459,7 +466,9 @@ class _Run:
 
         The ground pass's orientation (:func:`vdga.pipeline.camera_orientations`: slerp on a
         window of the IMU samples collected so far; clamped within 0.05 s of their ends, none
-        beyond; IMU gaps > 0.1 s are not bridged).
+        beyond; IMU gaps > 0.1 s are not bridged). The window is the samples the IMU store
+        still holds in memory (its last one or two blocks, >= 80 s at 100 Hz); frames older
+        than that (an IMU far ahead of the depth stream) read theirs from its files.
 
         One known difference from ``vdga ground`` (which sees the whole series): a batch is
         released when the IMU is late by more than the 0.5 s lookahead, so if the IMU drops
@@ -468,9 +477,14 @@ class _Run:
         ``vdga ground``. Holding them would need an unbounded queue during the dropout; the
         common case, an IMU that ends before the depth stream, is the same in both.
         """
-        if self.mount is None or self._imu_buf.n < 2:
+        buf = self._imu_buf
+        if self.mount is None or buf.n < 2:
             return np.full((len(stamps_ns), 3, 3), np.nan)
-        b = self._imu_buf.arrays()
+        b = buf.tail(("t", "quat"))
+        earliest = int(stamps_ns.min()) + self.shift_ns - _LOOKAHEAD_NS
+        if b["t"].size < 2 or (buf.tail_first_row() > 0 and b["t"][0] > earliest):
+            lo = max(buf.searchsorted("t", earliest) - 2, 0)
+            b = buf.read(lo, buf.n, ("t", "quat"))
         return self._gp.orientations(b["t"], b["quat"], stamps_ns)
 
     def _pass(self, rec, kinds: set, total: int) -> None:
@@ -483,13 +497,9 @@ class _Run:
         """
         from vdga.records import DepthFrame, HeelPressureSample, ImuSample
 
-        # Sized by the index's message counts: growing by doubling held up to 3x a series
-        # while it copied (the counts are a hint; a longer stream still grows).
-        n_imu, n_fsr = (max(self.counts[k], 16) for k in ("imu", "heel_pressure"))
-        self._imu_buf = _Columns({"t": (np.int64, ()), "quat": (np.float64, (4,)),
-                                  "gyro": (np.float64, (3,)), "accel": (np.float64, (3,))},
-                                 n_imu)  # fmt: skip
-        self._fsr_buf = _Columns({"t": (np.int64, ()), "v": (np.float64, ())}, n_fsr)
+        # To files, a block at a time: the series of a long recording are not held.
+        self._imu_buf = self._store("imu", _IMU_SPEC)
+        self._fsr_buf = self._store("fsr", _FSR_SPEC)
         if StreamKind.DEPTH in kinds:
             self._start_depth(total)
         self.t0_ns = None
@@ -627,16 +637,101 @@ class _Run:
         if done == 0:
             self.skip("ground: the depth topic has no readable frames")
 
-    def _tilt_correction(self) -> None:
-        """Remove the IMU fusion's slowly varying tilt bias from the world normals (optional).
+    # -- the whole-walk stages, one segment at a time -------------------------------------
 
-        ``vdga.geometry.TiltBiasCorrector`` fits R_delta(t) on the whole IMU series (or
-        causally); R_WC_corr = R_delta^-1 R_WC, so n_W_corr = R_delta^-1 n_W. Applied after
-        the pass, when the IMU series is complete; the gravity prior used during the pass and
-        the .rrd's plane patches keep the uncorrected orientation.
-        """
+    def _plan(self) -> list[Segment]:
+        """The run's segments, from the span of its streams (IMU clock)."""
+        ends = []
+        for store, col, shift in (
+            (self.imu, "t", 0), (self.fsr, "t", 0), (self.frames, "stamp_ns", self.shift_ns)
+        ):  # fmt: skip
+            if store is not None and store.n:
+                ends.append(int(store.read(0, 1, [col])[col][0]) + shift)
+                ends.append(int(store.read(store.n - 1, store.n, [col])[col][0]) + shift)
+        pc = self.config.pipeline
+        lo, hi = (min(ends), max(ends)) if ends else (0, 0)
+        return plan_segments(lo, hi, pc.segment_s, pc.segment_margin_s)
+
+    def _plan_ranges(self) -> None:
+        """The run's segments and each stream's rows in them."""
+        segs = self._plan()
+        self.segments = segs
+        if len(segs) > 1:
+            self.notes.append(
+                f"processed in {len(segs)} segments of ~{self.config.pipeline.segment_s / 60:g} "
+                "min (pipeline.segment_s): the tilt fit and smoother per segment; the "
+                "self-trained phase model trained on the first segment"
+            )
+        self.ranges = {}
+        for name, store, col, shift in (
+            ("imu", self.imu, "t", 0),
+            ("fsr", self.fsr, "t", 0),
+            ("frames", self.frames if self.has_depth else None, "stamp_ns", self.shift_ns),
+        ):
+            if store is not None and store.n:
+                self.ranges[name] = stream_ranges(
+                    lambda v, side, st=store, c=col: st.searchsorted(c, v, side),
+                    store.n, segs, shift,
+                )  # fmt: skip
+
+    def _whole_walk(self) -> None:
+        """Tilt correction, ground.csv, truth, gait, gait.csv and the series to Rerun, one
+        segment at a time (one segment, the whole walk, up to ``pipeline.segment_s``)."""
+        from vdga.pipeline._segments import SegmentData
+
+        segs, ranges = self.segments, self.ranges
+        self._tilt_begin()
+        table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS) if self.has_depth else None
+        try:
+            for seg in segs:
+                data = SegmentData(seg)
+                for name, store in (("imu", self.imu), ("fsr", self.fsr), ("frames", self.frames)):
+                    if name not in ranges:
+                        continue
+                    (lo, hi), (c0, c1) = ranges[name][seg.index]
+                    setattr(data, name, store.read(lo, hi))
+                    setattr(data, f"{name}_core", slice(c0 - lo, c1 - lo))
+                    setattr(data, f"{name}_row0", c0)
+                if data.frames is not None:
+                    self._tilt_correction(data)
+                    self._write_ground_rows(data, table)
+                if self._rec is not None:
+                    data.truth = self._read_truth(seg)
+                self._segment_metrics(data)
+                self._gait_segment(data)
+                self._log_series(data)
+                del data
+        finally:
+            if table is not None:
+                table.close()
+        self._tilt_end()
+        self._gait_finish()
+        if self._rec is not None:
+            self._rec.close()
+            self._rec = None
+
+    def _read_truth(self, seg: Segment):
+        """The truth the metrics use around one segment (None fields where absent)."""
+        t0 = time.perf_counter()
+        if seg.whole:
+            truth = self._rec.read_truth(_TRUTH_USED)
+        else:
+            truth = self._rec.read_truth(
+                _TRUTH_USED,
+                start_ns=max(seg.lo_ns - _TRUTH_MARGIN_NS, 0),
+                stop_ns=seg.hi_ns + _TRUTH_MARGIN_NS,
+            )
+        self._tick("read_truth", t0)
+        return truth
+
+    def _tilt_begin(self) -> None:
+        """Whether the tilt correction runs (what it cannot do is said once)."""
         mode = self.config.pipeline.tilt_correction
         given_bias = self.config.pipeline.accel_bias_m_s2 is not None
+        self._tilt_parts: list[dict] = []
+        self._tilt_on = False
+        if not self.has_depth:
+            return
         if mode == "none":
             if given_bias:
                 self.skip(
@@ -649,26 +744,41 @@ class _Run:
                 + ("; the given accelerometer bias is not used" if given_bias else "")
             )
             return
+        self._tilt_on = True
+
+    def _tilt_correction(self, data) -> None:
+        """Remove the IMU fusion's slowly varying tilt bias from one segment's world normals.
+
+        ``vdga.geometry.TiltBiasCorrector`` fits R_delta(t) on the segment's IMU series with
+        its margins (the whole series when the run is one segment; or causally);
+        R_WC_corr = R_delta^-1 R_WC, so n_W_corr = R_delta^-1 n_W. Applied after the pass,
+        when the IMU series is complete; the gravity prior used during the pass and the
+        .rrd's plane patches keep the uncorrected orientation. Every frame the segment read
+        is corrected (the gait features use them), its own ones are written back.
+        """
+        if not self._tilt_on or data.imu is None or data.imu["t"].size < 2:
+            return
         from scipy.spatial.transform import Rotation
 
         from vdga.geometry import TiltBiasCorrector
 
         t0 = time.perf_counter()
-        imu = self.imu
+        mode = self.config.pipeline.tilt_correction
+        seg = data.seg
+        where = "" if seg.whole else f" (segment {seg.index + 1} of {seg.count})"
+        imu = data.imu
         try:
             corr = TiltBiasCorrector(
                 causal=mode == "causal", accel_bias_m_s2=self.config.pipeline.accel_bias_m_s2
-            ).fit(
-                imu["t"], imu["quat"], imu["accel"]
-            )
+            ).fit(imu["t"], imu["quat"], imu["accel"])
         except InputError as exc:
-            self.skip(f"tilt correction: {exc}")
+            self.skip(f"tilt correction{where}: {exc}")
             return
-        nw = self.frames.arrays()["normal_w"]  # a view: corrected in place
+        nw = data.frames["normal_w"]  # corrected in place
         ok = np.all(np.isfinite(nw), axis=1)
         smoothed = False
         if ok.any():
-            st = self.frames.arrays()["stamp_ns"][ok] + self.shift_ns
+            st = data.frames["stamp_ns"][ok] + self.shift_ns
             if mode == "centred" and self.config.pipeline.orientation_smoothing:
                 # Offline only (a centred 20 s window): the gyro-aided smoother averages the
                 # orientation's noise and what the tilt fit leaves (docs/ground.md).
@@ -683,7 +793,7 @@ class _Run:
                     del q_c
                 except InputError as exc:
                     q_s, change = None, float("nan")
-                    self.skip(f"orientation smoothing: {exc}")
+                    self.skip(f"orientation smoothing{where}: {exc}")
                 if q_s is not None:
                     good = np.all(np.isfinite(q_s), axis=1)
                     tg, qg = (imu["t"], q_s) if good.all() else (imu["t"][good], q_s[good])
@@ -692,69 +802,122 @@ class _Run:
                     # neighbours; a whole-series slerp held ~120 bytes per IMU sample).
                     for i in range(0, st.size, _SERIES_BLOCK):
                         sl = slice(i, i + _SERIES_BLOCK)
-                        R_fix = _interp_window(interpolate_orientation, tg, qg, st[sl]) * (
-                            _interp_window(interpolate_orientation, imu["t"], imu["quat"], st[sl])
-                        ).inv()
+                        R_fix = (
+                            _interp_window(interpolate_orientation, tg, qg, st[sl])
+                            * (
+                                _interp_window(
+                                    interpolate_orientation, imu["t"], imu["quat"], st[sl]
+                                )
+                            ).inv()
+                        )
                         n_ok[sl] = R_fix.apply(n_ok[sl])
                     nw[ok] = n_ok
                     smoothed = True
                 elif np.isfinite(change):
                     self.skip(
-                        f"orientation smoothing: the gyro disagrees with the orientation "
+                        f"orientation smoothing{where}: the gyro disagrees with the orientation "
                         f"(median change {change:.1f} deg); tilt correction only"
                     )
             if not smoothed:
                 theta = corr.tilt_at(st)
                 R_delta = Rotation.from_rotvec(np.column_stack([theta, np.zeros(len(theta))]))
                 nw[ok] = R_delta.inv().apply(nw[ok])
-        self.summary["tilt_correction"] = {
-            "mode": mode,
-            "orientation_smoothing": smoothed,
-            "tilt_rms_deg": float(corr.tilt_rms_deg_),
-            "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_).tolist(),
+        self.frames.write("normal_w", data.frames_row0, nw[data.frames_core])
+        self._tilt_parts.append(
+            {
+                "samples": int(imu["t"].size),
+                "smoothed": smoothed,
+                "tilt_rms_deg": float(corr.tilt_rms_deg_),
+                "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_, dtype=float),
+            }
+        )
+        self._tick("tilt_correction", t0)
+
+    def _tilt_end(self) -> None:
+        """The tilt correction's summary (over the segments: the rms of their tilts, the
+        sample-weighted mean of their bias estimates, and the estimates one by one)."""
+        parts = self._tilt_parts
+        if not parts:
+            return
+        w = np.array([p["samples"] for p in parts], dtype=float)
+        rms = float(np.sqrt(np.sum(w * np.square([p["tilt_rms_deg"] for p in parts])) / w.sum()))
+        bias = np.array([p["accel_bias_m_s2"] for p in parts])
+        out = {
+            "mode": self.config.pipeline.tilt_correction,
+            "orientation_smoothing": all(p["smoothed"] for p in parts),
+            "tilt_rms_deg": parts[0]["tilt_rms_deg"] if len(parts) == 1 else rms,
+            "accel_bias_m_s2": (
+                bias[0] if len(parts) == 1 else (w[:, None] * bias).sum(axis=0) / w.sum()
+            ).tolist(),
             "accel_bias_source": (
                 "given" if self.config.pipeline.accel_bias_m_s2 is not None else "estimated"
             ),
         }
-        self._tick("tilt_correction", t0)
+        if len(parts) > 1:
+            out["segments"] = len(parts)
+            out["accel_bias_m_s2_by_segment"] = bias.tolist()
+            out["tilt_rms_deg_by_segment"] = [p["tilt_rms_deg"] for p in parts]
+        self.summary["tilt_correction"] = out
 
-    def _write_ground_csv(self) -> None:
-        """ground.csv from the per-frame columns (formatted per column, block by block)."""
+    def _write_ground_rows(self, data, table: CsvTable) -> None:
+        """ground.csv rows of one segment's own frames (formatted per column, in blocks)."""
         t0 = time.perf_counter()
-        fr = self.frames.arrays()
+        fr = data.core("frames")
         status_names = np.array(FrameStatus.ALL, dtype=object)
 
         def col(x: np.ndarray, d: int) -> list[str]:
             return [_fmt(v, d) for v in x.tolist()]
 
-        with CsvTable(self.work / "ground.csv", GROUND_COLUMNS) as table:
-            for i in range(0, fr["stamp_ns"].size, _CSV_BLOCK):
-                b = {k: v[i : i + _CSV_BLOCK] for k, v in fr.items()}
-                n = b["normal_w"]
-                with np.errstate(invalid="ignore"):
-                    ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
-                    iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
-                names = status_names[b["status"].astype(int)]
-                cols = [
-                    col((b["stamp_ns"] - self.t0_ns) / NS_PER_S, 6), b["stamp_ns"].tolist(),
-                    names.tolist(), col(n[:, 0], 6), col(n[:, 1], 6), col(n[:, 2], 6),
-                    col(b["height_m"], 5), col(ix, 4), col(iy, 4), b["inliers"].tolist(),
-                    col(b["inlier_ratio"], 4), col(b["ms"], 3),
-                ]  # fmt: skip
-                table.add_many(list(zip(*cols, strict=True)))
+        for i in range(0, fr["stamp_ns"].size, _CSV_BLOCK):
+            b = {k: v[i : i + _CSV_BLOCK] for k, v in fr.items()}
+            n = b["normal_w"]
+            with np.errstate(invalid="ignore"):
+                ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
+                iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
+            names = status_names[b["status"].astype(int)]
+            cols = [
+                col((b["stamp_ns"] - self.t0_ns) / NS_PER_S, 6), b["stamp_ns"].tolist(),
+                names.tolist(), col(n[:, 0], 6), col(n[:, 1], 6), col(n[:, 2], 6),
+                col(b["height_m"], 5), col(ix, 4), col(iy, 4), b["inliers"].tolist(),
+                col(b["inlier_ratio"], 4), col(b["ms"], 3),
+            ]  # fmt: skip
+            table.add_many(list(zip(*cols, strict=True)))
         self._tick("ground_csv", t0)
 
     # -- gait ----------------------------------------------------------------------------
 
     def _gait(self) -> None:
-        from vdga.pipeline._gait_stage import run_gait
+        """The gait stage's prelude: heel strikes over the whole FSR (segment by segment)."""
+        from vdga.pipeline._gait_stage import GaitStage
 
         t0 = time.perf_counter()
-        self.gait = run_gait(self)
+        self.gait_stage = GaitStage(self)
+        self.gait_stage.prelude()
         self._tick("gait", t0)
 
-    def _log_series(self) -> None:
-        """The complete time series, in blocks (bounded transient memory in Rerun)."""
+    def _gait_segment(self, data) -> None:
+        t0 = time.perf_counter()
+        self.gait_stage.segment(data)
+        self._tick("gait", t0)
+
+    def _gait_finish(self) -> None:
+        t0 = time.perf_counter()
+        self.gait = self.gait_stage.finish()
+        self._tick("gait", t0)
+
+    def _segment_metrics(self, data) -> None:
+        """Per-frame errors of one segment's own frames against the truth (when present)."""
+        from vdga.pipeline._metrics import FrameErrors
+
+        t0 = time.perf_counter()
+        if not hasattr(self, "frame_errors"):
+            self.frame_errors = FrameErrors(self)
+        self.frame_errors.add(data)
+        self._tick("metrics", t0)
+
+    def _log_series(self, data) -> None:
+        """One segment's own rows of the time series, in blocks (bounded transient memory
+        in Rerun)."""
         t0 = time.perf_counter()
         viz = self.viz
         blk = _SERIES_BLOCK
@@ -762,27 +925,29 @@ class _Run:
         def blocks(n: int):
             return [slice(i, min(i + blk, n)) for i in range(0, n, blk)]
 
-        if self.imu is not None:
-            imu = self.imu
+        imu = data.core("imu") if self.imu is not None else None
+        if imu is not None:
             for sl in blocks(len(imu["t"])):
                 viz.log_imu(imu["t"][sl], imu["gyro"][sl], imu["accel"][sl], imu["quat"][sl])
-        if self.fsr is not None:
-            fsr, strikes = self.fsr, self.gait.get("heel_strikes_ns")
+        fsr = data.core("fsr") if self.fsr is not None else None
+        if fsr is not None:
+            strikes = self.gait_stage.strikes if data.seg.first else None
             for k, sl in enumerate(blocks(len(fsr["t"]))):
                 viz.log_fsr(fsr["t"][sl], fsr["v"][sl], strikes if k == 0 else None)
-        g = self.gait
-        if g.get("phase_t") is not None and g.get("phase_ref") is not None:
+        g = self.gait_stage.series_
+        if g is not None and g.get("phase_t") is not None and g.get("phase_ref") is not None:
             est = g.get("phase_est")
             for sl in blocks(len(g["phase_t"])):
                 viz.log_phase(
                     g["phase_t"][sl], g["phase_ref"][sl], None if est is None else est[sl]
                 )
-        fr = self.frames.arrays()
-        for sl in blocks(fr["stamp_ns"].size):
-            n = fr["normal_w"][sl]
-            ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
-            iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
-            viz.log_ground_series(fr["stamp_ns"][sl], ix, iy, fr["height_m"][sl])
+        if data.frames is not None:
+            fr = data.core("frames")
+            for sl in blocks(fr["stamp_ns"].size):
+                n = fr["normal_w"][sl]
+                ix = np.degrees(np.arctan2(-n[:, 1], n[:, 2]))
+                iy = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
+                viz.log_ground_series(fr["stamp_ns"][sl], ix, iy, fr["height_m"][sl])
         self._tick("viz_series", t0)
 
     # -- after the pass ------------------------------------------------------------------
@@ -808,19 +973,20 @@ class _Run:
 
         dump_config(self.config, self.work / "config.yaml")
         counts = dict(self.counts)
-        fr = self.frames.arrays()
-        status = fr["status"]
+        frames = self.frames
+        status = frames.column("status")
         for s, code in STATUS_CODES.items():
             counts[f"frames_{s}"] = int((status == code).sum())
+        del status
         streams = {}
-        if fr["stamp_ns"].size:
-            streams["depth"] = _gaps(fr["stamp_ns"], self.config.pipeline.gap_factor)
+        nframes = int(frames.n)
+        if nframes:
+            streams["depth"] = _gaps(frames.column("stamp_ns"), self.config.pipeline.gap_factor)
         if self.imu is not None:
-            streams["imu"] = self.imu["stats"]
+            streams["imu"] = self.imu_stats
         if self.fsr is not None:
-            streams["heel_pressure"] = self.fsr["stats"]
+            streams["heel_pressure"] = self.fsr_stats
         ends = [v.get("duration_s") or 0.0 for v in streams.values()]
-        nframes = int(fr["stamp_ns"].size)
         depth_wall = self.timing.get("depth_pass", 0.0)
         timing = {k: round(v, 4) for k, v in self.timing.items()}
         if nframes:
@@ -829,10 +995,12 @@ class _Run:
             timing["frames_per_s"] = round(nframes / depth_wall, 1) if depth_wall > 0 else None
             total = self.timing.get("total", 0.0)
             timing["end_to_end_frames_per_s"] = round(nframes / total, 1) if total > 0 else None
+            ms = frames.column("ms")
             timing["ms_per_frame"] = {
-                "median": round(float(np.median(fr["ms"])), 4),
-                "p95": round(float(np.percentile(fr["ms"], 95)), 4),
+                "median": round(float(np.median(ms)), 4),
+                "p95": round(float(np.percentile(ms, 95)), 4),
             }
+            del ms
             per = {}
             for k in ("read", "orientation", "ground", "viz", "ground_csv"):
                 per[k] = round(1e3 * self.timing.get(k, 0.0) / nframes, 4)
