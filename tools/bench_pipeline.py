@@ -58,9 +58,10 @@ if mode == "process":
             finally:
                 stage[0] = "between stages"
         setattr(P._Run, name, wrapped)
-    for _name in ("_pass", "_finish_imu", "_finish_fsr", "_tilt_correction",
-                  "_write_ground_csv", "_gait", "_log_series", "_close_viz", "_metrics",
-                  "_figures", "_write_summary"):
+    for _name in ("_pass", "_finish_imu", "_finish_fsr", "_gait", "_tilt_correction",
+                  "_write_ground_rows", "_read_truth", "_segment_metrics", "_gait_segment",
+                  "_log_series", "_gait_finish", "_close_viz", "_metrics", "_figures",
+                  "_write_summary"):
         _mark(_name)
     threading.Thread(target=_sample, daemon=True).start()
     from vdga.config import VdgaConfig

@@ -658,7 +658,7 @@ class _Run:
         self.segments = segs
         if len(segs) > 1:
             self.notes.append(
-                f"processed in {len(segs)} segments of ~{self.config.pipeline.segment_s / 60:g} "
+                f"processed in {len(segs)} segments of <= {self.config.pipeline.segment_s / 60:.3g} "
                 "min (pipeline.segment_s): the tilt fit and smoother per segment; the "
                 "self-trained phase model trained on the first segment"
             )
@@ -729,6 +729,7 @@ class _Run:
         mode = self.config.pipeline.tilt_correction
         given_bias = self.config.pipeline.accel_bias_m_s2 is not None
         self._tilt_parts: list[dict] = []
+        self._segment_skips: dict[str, tuple[str, list[int]]] = {}
         self._tilt_on = False
         if not self.has_depth:
             return
@@ -765,14 +766,13 @@ class _Run:
         t0 = time.perf_counter()
         mode = self.config.pipeline.tilt_correction
         seg = data.seg
-        where = "" if seg.whole else f" (segment {seg.index + 1} of {seg.count})"
         imu = data.imu
         try:
             corr = TiltBiasCorrector(
                 causal=mode == "causal", accel_bias_m_s2=self.config.pipeline.accel_bias_m_s2
             ).fit(imu["t"], imu["quat"], imu["accel"])
         except InputError as exc:
-            self.skip(f"tilt correction{where}: {exc}")
+            self._segment_skip(seg, "tilt correction", str(exc))
             return
         nw = data.frames["normal_w"]  # corrected in place
         ok = np.all(np.isfinite(nw), axis=1)
@@ -793,7 +793,7 @@ class _Run:
                     del q_c
                 except InputError as exc:
                     q_s, change = None, float("nan")
-                    self.skip(f"orientation smoothing{where}: {exc}")
+                    self._segment_skip(seg, "orientation smoothing", str(exc))
                 if q_s is not None:
                     good = np.all(np.isfinite(q_s), axis=1)
                     tg, qg = (imu["t"], q_s) if good.all() else (imu["t"][good], q_s[good])
@@ -814,9 +814,11 @@ class _Run:
                     nw[ok] = n_ok
                     smoothed = True
                 elif np.isfinite(change):
-                    self.skip(
-                        f"orientation smoothing{where}: the gyro disagrees with the orientation "
-                        f"(median change {change:.1f} deg); tilt correction only"
+                    self._segment_skip(
+                        seg,
+                        "orientation smoothing",
+                        f"the gyro disagrees with the orientation (median change {change:.1f} "
+                        "deg); tilt correction only",
                     )
             if not smoothed:
                 theta = corr.tilt_at(st)
@@ -833,9 +835,29 @@ class _Run:
         )
         self._tick("tilt_correction", t0)
 
+    def _segment_skip(self, seg: Segment, what: str, why: str) -> None:
+        """A step skipped in a segment: said once, with the first segment's reason and, on a
+        run in segments, in how many of them (at the end of the segments)."""
+        if seg.whole:
+            self.skip(f"{what}: {why}")
+            return
+        self._segment_skips.setdefault(what, (why, []))[1].append(seg.index + 1)
+
+    def _segment_skips_end(self) -> None:
+        for what, (why, segs) in self._segment_skips.items():
+            n = self.segments[0].count
+            where = (
+                "every segment"
+                if len(segs) == n
+                else f"segment{'s' if len(segs) > 1 else ''} {', '.join(map(str, segs))} of {n}"
+            )
+            self.skip(f"{what} ({where}; the first's reason): {why}")
+        self._segment_skips = {}
+
     def _tilt_end(self) -> None:
         """The tilt correction's summary (over the segments: the rms of their tilts, the
         sample-weighted mean of their bias estimates, and the estimates one by one)."""
+        self._segment_skips_end()
         parts = self._tilt_parts
         if not parts:
             return
