@@ -4,6 +4,7 @@ correction of a simulated biased IMU done a segment at a time."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -68,7 +69,7 @@ def test_plan_covers_every_stamp_once_and_margins_reach_out():
     t = np.arange(s0 - 10**9, s1 + 10**9, 10**7)
     owners = sum(core_mask(t, s).astype(int) for s in segs)
     assert np.all(owners == 1)
-    for a, b in zip(segs, segs[1:], strict=False):
+    for a, b in itertools.pairwise(segs):
         assert a.core_hi_ns == b.core_lo_ns
         assert b.lo_ns == b.core_lo_ns - 10 * 10**9 and a.hi_ns == a.core_hi_ns + 10 * 10**9
         assert a.core_hi_ns - a.core_lo_ns <= 30 * 10**9 or a.index == 0
@@ -81,7 +82,7 @@ def test_stream_ranges_partition_rows_even_with_stamps_going_back():
     ranges = stream_ranges(lambda v, side: int(np.searchsorted(t, v, side)), t.size, segs)
     cores = [c for _, c in ranges]
     assert cores[0][0] == 0 and cores[-1][1] == t.size
-    assert all(a[1] == b[0] for a, b in zip(cores, cores[1:], strict=False))
+    assert all(a[1] == b[0] for a, b in itertools.pairwise(cores))
     for (lo, hi), (c0, c1) in ranges:
         assert lo <= c0 <= c1 <= hi
 
