@@ -4,11 +4,13 @@ rosbags reads every ``IndexData`` record of a bag at ``open`` and keeps one name
 message (~180 bytes with its integers): on a 10-minute recording of this device (400,000
 messages with the simulator's truth) that is ~70 MB held for the whole read, growing with the
 recording's length. This subclass keeps at open only what is per chunk (its position,
-first/last time, how many index records follow it, which connections it holds: ~30 bytes a
-chunk, a few hundred kB per hour) and reads a chunk's index records when the time-ordered
+first/last time, the number of index records and of messages after it, which connections it
+holds: ~40 bytes a chunk, 0.9 MB for 60 minutes of the simulator's bag against ~40 MB for
+the index of the previous reader) and reads a chunk's index records when the time-ordered
 merge reaches the chunk's start time, for the requested connections only; the entries are
 dropped once their messages are yielded. Memory while streaming: the entries of the chunks
-that overlap in time (usually one or two) and one decompressed chunk.
+that overlap in time, a read-ahead batch of :data:`_BATCH` entries, and one decompressed
+chunk.
 
 The messages come in exactly rosbags' order: rosbags sorts each connection's entries by time
 (stable over file order: chunk-info order, then the order inside the chunk's records) and
