@@ -340,3 +340,29 @@ def test_chunkwise_merge_is_the_sort_of_all_entries_and_yields_early(seed, batch
     rows = np.concatenate([r for _, r in chunks])
     want = rows[np.lexsort((rows[:, 3], rows[:, 2], rows[:, 1], rows[:, 0]))]
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("damage", ["start_late", "end_early"])
+def test_chunk_info_times_disagreeing_with_the_index_give_one_recording_error(
+    bag, tmp_path, damage
+):
+    """The merge and the windows trust the chunk infos' times; a chunk info whose times
+    do not cover its messages (a damaged index) is refused, not read out of order."""
+    data = bytearray(bag.read_bytes())
+    # The times of a chunk info (the fields occur only in the index section) whose chunk
+    # holds messages of several times.
+    start = end = 0
+    while data[start : start + 8] == data[end : end + 8]:
+        start = data.index(b"start_time=", start) + len(b"start_time=")
+        end = data.index(b"end_time=", start) + len(b"end_time=")
+    if damage == "start_late":
+        data[start : start + 8] = data[end : end + 8]  # start = end: after its first messages
+    else:
+        data[end : end + 8] = data[start : start + 8]  # end = start: before its last messages
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(data))
+    with (
+        open_recording(bad) as rec,
+        pytest.raises(RecordingError, match=r"damaged.*outside its chunk's times"),
+    ):
+        list(rec.messages(["/a", "/b", "/c"]))
