@@ -684,6 +684,11 @@ class _Run:
         table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS) if self.has_depth else None
         try:
             for seg in segs:
+                if not seg.whole:
+                    logger.info(
+                        "%s: whole-walk stages, segment %d of %d",
+                        self.recording.name, seg.index + 1, seg.count,
+                    )  # fmt: skip
                 data = SegmentData(seg)
                 for name, store in (("imu", self.imu), ("fsr", self.fsr), ("frames", self.frames)):
                     if name not in ranges:
@@ -692,6 +697,7 @@ class _Run:
                     setattr(data, name, store.read(lo, hi))
                     setattr(data, f"{name}_core", slice(c0 - lo, c1 - lo))
                     setattr(data, f"{name}_row0", c0)
+                self._write_corrected()
                 if data.frames is not None:
                     self._tilt_correction(data)
                     self._write_ground_rows(data, table)
@@ -704,6 +710,7 @@ class _Run:
         finally:
             if table is not None:
                 table.close()
+        self._write_corrected()
         self._tilt_end()
         self._gait_finish()
         if self._rec is not None:
@@ -729,6 +736,7 @@ class _Run:
         mode = self.config.pipeline.tilt_correction
         given_bias = self.config.pipeline.accel_bias_m_s2 is not None
         self._tilt_parts: list[dict] = []
+        self._corrected: tuple[int, np.ndarray] | None = None
         self._segment_skips: dict[str, tuple[str, list[int]]] = {}
         self._tilt_on = False
         if not self.has_depth:
@@ -824,7 +832,9 @@ class _Run:
                 theta = corr.tilt_at(st)
                 R_delta = Rotation.from_rotvec(np.column_stack([theta, np.zeros(len(theta))]))
                 nw[ok] = R_delta.inv().apply(nw[ok])
-        self.frames.write("normal_w", data.frames_row0, nw[data.frames_core])
+        # Written back once the next segment has read its frames: its margin must see the
+        # pass's normals, not this segment's corrected ones.
+        self._corrected = (data.frames_row0, nw[data.frames_core].copy())
         self._tilt_parts.append(
             {
                 "samples": int(imu["t"].size),
@@ -853,6 +863,13 @@ class _Run:
             )
             self.skip(f"{what} ({where}; the first's reason): {why}")
         self._segment_skips = {}
+
+    def _write_corrected(self) -> None:
+        """The last segment's corrected world normals into the per-frame columns."""
+        if self._corrected is not None:
+            row0, nw = self._corrected
+            self.frames.write("normal_w", row0, nw)
+            self._corrected = None
 
     def _tilt_end(self) -> None:
         """The tilt correction's summary (over the segments: the rms of their tilts, the
