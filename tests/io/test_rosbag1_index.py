@@ -366,3 +366,15 @@ def test_chunk_info_times_disagreeing_with_the_index_give_one_recording_error(
         pytest.raises(RecordingError, match=r"damaged.*outside its chunk's times"),
     ):
         list(rec.messages(["/a", "/b", "/c"]))
+
+
+def test_an_implausible_chunk_count_gives_one_recording_error(bag, tmp_path):
+    """The bag header's chunk count sizes the per-chunk arrays; garbage there is refused
+    before anything is allocated (rosbags would read chunk infos up to the end of file)."""
+    data = bytearray(bag.read_bytes())
+    at = data.index(b"chunk_count=") + len(b"chunk_count=")
+    data[at : at + 4] = (2**32 - 1).to_bytes(4, "little")
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match=r"index is missing/damaged.*chunks do not fit"):
+        open_recording(bad)

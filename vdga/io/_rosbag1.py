@@ -147,8 +147,8 @@ class CompactReader1(_r1.Reader):
     def _clear_tables(self) -> None:
         # Per chunk (chunk-info order): file position, first log time, one past the last,
         # number of index records after the chunk data and of messages (the records' size),
-        # and which connections it holds
-        # (bits, column = position of the connection in ``self.connections``).
+        # and which connections it holds (bits, column = position of the connection in
+        # ``self.connections``).
         self._cpos = np.zeros(0, np.int64)
         self._cstart = np.zeros(0, np.int64)
         self._cend = np.zeros(0, np.int64)
@@ -205,6 +205,11 @@ class CompactReader1(_r1.Reader):
             raise _r1.ReaderError("Bag is not indexed, reindex before reading.")
         if chunk_count == 0:
             return
+        # A chunk info is >= 108 bytes: a garbage count must not size the arrays below.
+        if chunk_count * 108 > os.fstat(self.bio.fileno()).st_size - index_pos:
+            raise _r1.ReaderError(
+                f"Bag index looks damaged: {chunk_count} chunks do not fit in the index section"
+            )
         _ = self.bio.seek(index_pos)
         try:
             self.connections = [self.read_connection() for _ in range(conn_count)]
