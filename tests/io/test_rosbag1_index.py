@@ -378,3 +378,22 @@ def test_an_implausible_chunk_count_gives_one_recording_error(bag, tmp_path):
     bad.write_bytes(bytes(data))
     with pytest.raises(RecordingError, match=r"index is missing/damaged.*chunks do not fit"):
         open_recording(bad)
+
+
+def test_interleaved_reads_of_one_recording_each_get_their_messages(overlap_bag):
+    """A window read while a whole read is under way (``vdga process`` reads the truth of a
+    segment while it streams): the two share the file and the decompressed chunk, and each
+    gets what it gets alone."""
+    with CompactReader1(overlap_bag) as r:
+        c = r.connections
+        alone_a = [(x.id, t) for x, t, _ in r.messages(connections=[c[0], c[2]])]
+        mid = (r.start_time + r.end_time) // 2
+        alone_b = [(x.id, t) for x, t, _ in r.messages(connections=[c[3]], start=mid)]
+        a, b = r.messages(connections=[c[0], c[2]]), r.messages(connections=[c[3]], start=mid)
+        got_a, got_b = [], []
+        for i, (x, t, _) in enumerate(a):
+            got_a.append((x.id, t))
+            if i % 50 == 0:
+                got_b.extend((y.id, s) for y, s, _ in (next(b, (None, None, None)),) if y)
+        got_b.extend((y.id, s) for y, s, _ in b)
+    assert got_a == alone_a and got_b == alone_b and len(alone_b) > 100
