@@ -61,6 +61,27 @@ class PhaseErrors:
     median_abs: float
     n_missing: int = 0
 
+    @classmethod
+    def from_wrapped(cls, e: np.ndarray, n_missing: int = 0) -> PhaseErrors:
+        """The summary of wrapped errors ``e`` (n,), cycles (:func:`wrap_phase_error`), e.g.
+        gathered piece by piece over a long walk."""
+        e = np.asarray(e, dtype=np.float64)
+        if e.size == 0:
+            raise InputError("no sample has both a reference and an estimated phase")
+        abs_e = np.abs(e)
+        within_10 = float(np.mean(abs_e <= 0.10))
+        median_abs = float(np.median(abs_e, overwrite_input=True))  # abs_e is ours: no copy
+        del abs_e
+        return cls(
+            n=int(e.size),
+            mean=float(e.mean()),
+            std=float(e.std()),
+            rmse=float(np.sqrt(np.mean(e**2))),
+            within_10=within_10,
+            median_abs=median_abs,
+            n_missing=int(n_missing),
+        )
+
     def as_percent(self) -> dict:
         d = asdict(self)
         for k in ("mean", "std", "rmse", "within_10", "median_abs"):
@@ -99,20 +120,7 @@ def evaluate_phase(
     # Every sample compared: no subset copies (a walk's worth each).
     e = wrap_phase_error(p, y) if n == both.size else wrap_phase_error(p[both], y[both])
     del labelled, both
-    abs_e = np.abs(e)
-    within_10 = float(np.mean(abs_e <= 0.10))
-    median_abs = float(np.median(abs_e, overwrite_input=True))  # abs_e is ours: no copy
-    del abs_e
-    errors = PhaseErrors(
-        n=n,
-        mean=float(e.mean()),
-        std=float(e.std()),
-        rmse=float(np.sqrt(np.mean(e**2))),
-        within_10=within_10,
-        median_abs=median_abs,
-        n_missing=n_missing,
-    )
-    return errors, e
+    return PhaseErrors.from_wrapped(e, n_missing), e
 
 
 def strike_prediction_errors(

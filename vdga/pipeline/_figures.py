@@ -15,6 +15,8 @@ if TYPE_CHECKING:
 __all__ = ["cycle_profile", "write_figures"]
 
 _XYZ = (("x", "tab:red"), ("y", "tab:green"), ("z", "tab:blue"))
+#: Most frames Figure 28's scatter draws (a 30-minute walk at 45 fps has 81,000).
+_SCATTER_POINTS = 100_000
 
 
 def cycle_profile(
@@ -98,9 +100,13 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
             cross = np.linalg.norm(np.cross(nw[ok], mean_n), axis=1)
             err[ok] = np.degrees(np.arctan2(cross, nw[ok] @ mean_n))
             fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 6), sharex=True, layout="constrained")
-            p = fphase * 100.0
+            # At most _SCATTER_POINTS frames drawn (evenly), so that the figure's own copies
+            # do not grow with the recording; the band below uses every frame.
+            show = np.flatnonzero(ok)
+            show = show[:: -(-show.size // _SCATTER_POINTS)]
+            p = fphase[show] * 100.0
             for i, (axis, color) in enumerate(_XYZ):
-                a1.plot(p[ok], nw[ok, i], ".", ms=2, color=color, alpha=0.4, label=f"n_{axis}")
+                a1.plot(p, nw[show, i], ".", ms=2, color=color, alpha=0.4, label=f"n_{axis}")
             a1.set(ylabel="world normal", ylim=(-0.3, 1.1),
                    title=f"Fig. 28 — ground normal across the gait cycle ({title})")  # fmt: skip
             a1.legend(loc="center right", ncols=3, markerscale=4)

@@ -142,7 +142,7 @@ class GaitStage:
         self._bins = bins
         self._truth_strikes: list[np.ndarray] = []
         self._has_truth_strikes = False
-        self._has_truth_phase = False
+        self.truth_errors = None  # ErrorColumn: the labels against the simulator's phase
 
     # -- before the segments -----------------------------------------------------------------
 
@@ -247,7 +247,7 @@ class GaitStage:
     def segment(self, data: SegmentData) -> None:
         """Labels, phase estimate, gait.csv rows and result columns of one segment."""
         from vdga.gait import label_phase, label_walk
-        from vdga.pipeline._phase_model import recording_walk
+        from vdga.pipeline._phase_model import ErrorColumn, recording_walk
 
         run = self.run
         cfg = run.config.gait
@@ -289,15 +289,16 @@ class GaitStage:
         phase_ref = phase_ref_all[core]
         self._labelled += int(np.isfinite(phase_ref).sum())
         self._n_rows += int(rt.size)
-        cols: dict[str, np.ndarray] = {"t": rt, "phase_ref": phase_ref}
+        cols: dict[str, np.ndarray] = {"t": rt}
         truth_ref = self._truth(data, rt)
         if truth_ref is not None:
-            cols["truth_phase"] = truth_ref
+            if self.truth_errors is None:
+                self.truth_errors = ErrorColumn(run, "err_truth_labels")
+            self.truth_errors.add(truth_ref, phase_ref)
         phase_est = None
         if walk is not None and self.model is not None:
-            pred = self.model.segment(data, walk, labels, core)
+            pred, phase_est = self.model.segment(data, walk, labels, core)
             cols.update(pred)
-            phase_est = self.model.phase_column(pred)
         if self.results is None:
             spec = {k: (v.dtype, ()) for k, v in cols.items()}
             self.results = run._store("gait_rows", spec)
@@ -340,7 +341,6 @@ class GaitStage:
             self._truth_strikes.append(hs[(hs >= seg.core_lo_ns) & (hs < seg.core_hi_ns)])
         if truth.gait_phase is None or not self.labelling:
             return None
-        self._has_truth_phase = True
         t_true, ph_true = truth.gait_phase
         t_true = np.asarray(t_true, dtype=np.int64)
         ph_true = np.asarray(ph_true, dtype=float)
@@ -419,7 +419,7 @@ class GaitStage:
 
     def finish(self) -> dict[str, Any]:
         """The ``gait`` summary and what the figures use."""
-        from vdga.gait import evaluate_phase, evaluate_strike_timing
+        from vdga.gait import evaluate_strike_timing
 
         if self._table is not None:
             self._table.close()
@@ -438,18 +438,15 @@ class GaitStage:
                 extra["cadence_strides_per_min"] = 60.0 / self._stride_stats["median"]
             summ.clear()
             summ.update(items[:at] + list(extra.items()) + items[at:])
-        res = self.results
         if self._has_truth_strikes and self.strikes is not None:
             summ["heel_strike_timing_vs_truth_ms"] = evaluate_strike_timing(
                 self.strikes, self.truth_strikes()
             )
-        if self._has_truth_phase and res is not None and "truth_phase" in res.spec:
+        if self.truth_errors is not None:
             try:
-                err, _ = evaluate_phase(res.column("truth_phase"), res.column("phase_ref"))
+                summ["phase_labels_vs_truth_pct"] = self.truth_errors.result()[0]
             except VdgaError:
                 pass
-            else:
-                summ["phase_labels_vs_truth_pct"] = err.as_percent()
         if self.model is not None:
             self.model.finish(out)
         out["profiles"] = self.profiles

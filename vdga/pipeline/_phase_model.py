@@ -66,13 +66,36 @@ def recording_walk(run: _Run, data, ground, strikes):
     )
 
 
-def _errors(phase_ref: np.ndarray, phase: np.ndarray, mask: np.ndarray):
-    from vdga.gait import evaluate_phase
+class ErrorColumn:
+    """Wrapped phase errors of some rows, gathered a segment at a time into a file, and
+    summarised at the end: what ``evaluate_phase`` gives on the whole walk's rows (the same
+    errors in the same order), without the walk's reference and estimate in memory."""
 
-    # The masked rows only: the same errors as with NaN references elsewhere, without two
-    # more arrays as long as the walk.
-    err, e = evaluate_phase(phase_ref[mask], phase[mask])
-    return err.as_percent(), e
+    def __init__(self, run: _Run, name: str) -> None:
+        self.run = run
+        self.name = name
+        self.store = None
+        self.n_missing = 0
+
+    def add(self, phase_true: np.ndarray, phase_pred: np.ndarray) -> None:
+        """Add rows: the reference ``phase_true`` and the estimate ``phase_pred`` (n,),
+        cycles; rows without a reference are ignored, rows without an estimate counted in
+        ``n_missing``."""
+        from vdga.gait import wrap_phase_error
+
+        labelled = np.isfinite(phase_true)
+        both = labelled & np.isfinite(phase_pred)
+        self.n_missing += int((labelled & ~both).sum())
+        if self.store is None:
+            self.store = self.run._store(self.name, {"e": (np.float64, ())})
+        self.store.extend(e=wrap_phase_error(phase_pred[both], phase_true[both]))
+
+    def result(self) -> tuple[dict, np.ndarray]:
+        """``(PhaseErrors.as_percent(), wrapped errors (n,))``; InputError without rows."""
+        from vdga.gait import PhaseErrors
+
+        e = self.store.column("e") if self.store is not None else np.zeros(0)
+        return PhaseErrors.from_wrapped(e, self.n_missing).as_percent(), e
 
 
 def _thinned(fit, factors: list[int]):
@@ -100,6 +123,7 @@ class PhaseModels:
         self.mode = "none"
         self.report: dict[str, Any] = {}
         self.main: int | None = None
+        self.errors: dict[tuple[str, int], ErrorColumn] = {}
         if run.imu is None:
             return
         if run.model_path is not None:
@@ -167,6 +191,7 @@ class PhaseModels:
         train = labelled & (t < t_split)
         self.t_split, self.gap_ns = int(t_split), gap_ns
         self._test_strides = np.zeros(labels.stride_ok.size, bool)
+        self._n_test = 0
         strides_train = np.unique(labels.stride_index[train]).size
         test0 = labelled & (t >= t_split + gap_ns)
         test0[: core.start] = False
@@ -239,29 +264,41 @@ class PhaseModels:
 
     # -- every segment -----------------------------------------------------------------------
 
-    def segment(self, data, walk, labels, core: slice) -> dict[str, np.ndarray]:
-        """The result columns of the segment's own rows (the same keys in every segment)."""
+    def segment(self, data, walk, labels, core: slice) -> tuple[dict, np.ndarray | None]:
+        """Predict the segment's own rows: ``(columns, gait.csv's phase)``. The columns
+        (``phase_K``, ``cadence_K``: the tracked phase and cadence of model K) have the same
+        keys in every segment; the errors against the labels are gathered here."""
         from vdga.gait import predict_rows
 
         if data.seg.first:
             self._start(data, walk, labels, core)
-        if self.mode == "self" and labels is not None:
+        ref = labels.phase[core] if labels is not None else None
+        if self.mode == "self" and ref is not None:
             t = walk.stamp_ns[core]
-            test = np.isfinite(labels.phase[core]) & (t >= self.t_split + self.gap_ns)
+            test = np.isfinite(ref) & (t >= self.t_split + self.gap_ns)
             self._test_strides[labels.stride_index[core][test]] = True
-        out = {}
+            self._n_test += int(test.sum())
+        cols: dict[str, np.ndarray] = {}
+        csv_phase = None
         for k, (_, model, tracker) in enumerate(self.models):
             pred = predict_rows(model, walk, core, tracker=tracker, t0_ns=self.t0_ns)
-            out[f"raw_{k}"] = pred["raw_phase"]
-            out[f"phase_{k}"] = pred["phase"]
-            out[f"cadence_{k}"] = pred["cadence_hz"]
-        return out
+            cols[f"phase_{k}"] = pred["phase"]
+            cols[f"cadence_{k}"] = pred["cadence_hz"]
+            if self.mode == "given":
+                if ref is not None:
+                    self._errors(("tracked", k)).add(ref, pred["phase"])
+            elif ref is not None:
+                self._errors(("raw", k)).add(ref[test], pred["raw_phase"][test])
+                self._errors(("tracked", k)).add(ref[test], pred["phase"][test])
+            if k == self.main:
+                # gait.csv: a given model's tracked phase, a self-trained one's raw phase.
+                csv_phase = pred["phase" if self.mode == "given" else "raw_phase"]
+        return cols, csv_phase
 
-    def phase_column(self, cols: dict[str, np.ndarray]) -> np.ndarray | None:
-        """gait.csv's phase: a given model's tracked phase, a self-trained one's raw phase."""
-        if self.main is None:
-            return None
-        return cols[f"{'phase' if self.mode == 'given' else 'raw'}_{self.main}"]
+    def _errors(self, key: tuple[str, int]) -> ErrorColumn:
+        if key not in self.errors:
+            self.errors[key] = ErrorColumn(self.run, f"err_{key[0]}_{key[1]}")
+        return self.errors[key]
 
     # -- the end: scores ---------------------------------------------------------------------
 
@@ -272,15 +309,12 @@ class PhaseModels:
             self._finish_self(out)
 
     def _finish_given(self, out: dict[str, Any]) -> None:
-        res = self.stage.results
         summ = out["summary"]
         name = self.models[0][0]
         info: dict[str, Any] = {"source": str(self.run.model_path), "features": name}
-        phase_ref = res.column("phase_ref")
-        labelled = np.isfinite(phase_ref)
-        if labelled.any():
+        if self.stage._labelled:
             try:
-                info["vs_labels_pct"], e = _errors(phase_ref, res.column("phase_0"), labelled)
+                info["vs_labels_pct"], e = self._errors(("tracked", 0)).result()
                 out["phase_errors"] = {name: e}
             except VdgaError as exc:
                 info["vs_labels_pct"] = f"not computed: {exc}"
@@ -295,11 +329,9 @@ class PhaseModels:
         report = self.report
         pc = run.config.pipeline
         t = res.column("t")
-        phase_ref = res.column("phase_ref")
         t_test0 = self.t_split + self.gap_ns
-        test = np.isfinite(phase_ref) & (t >= t_test0)
         report["test_strides"] = int(self._test_strides.sum())
-        report["test_samples"] = int(test.sum())
+        report["test_samples"] = self._n_test
         if report["test_strides"] < 1:
             run.skip(
                 f"self-trained phase model: {report['train_strides']} training / 0 test "
@@ -320,23 +352,23 @@ class PhaseModels:
             k = fitted[name]
             entry: dict[str, Any] = {}
             try:
-                entry["honest_pct"], e = _errors(phase_ref, res.column(f"raw_{k}"), test)
+                entry["honest_pct"], e = self._errors(("raw", k)).result()
                 errors_hist[name] = e
-                phase = res.column(f"phase_{k}")
-                entry["honest_tracked_pct"] = _errors(phase_ref, phase, test)[0]
+                entry["honest_tracked_pct"] = self._errors(("tracked", k)).result()[0]
             except VdgaError as exc:
                 by[name] = f"not computed: {exc}"
                 continue
             if strikes is not None and strikes.size:
                 # The IMU stamps increase (the run sorts them): the test part is a tail.
-                sel = slice(int(np.searchsorted(t, t_test0, side="left")), None)
+                sel = int(np.searchsorted(t, t_test0, side="left"))
                 hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t[-1])]
-                if hs.size and t[sel].size > 1:
+                if hs.size and t.size - sel > 1:
+                    tail = res.read(sel, res.n, [f"phase_{k}", f"cadence_{k}"])
                     pr = evaluate_strike_prediction(
-                        t[sel], phase[sel], res.column(f"cadence_{k}")[sel], hs
+                        t[sel:], tail[f"phase_{k}"], tail[f"cadence_{k}"], hs
                     )
+                    del tail
                     entry["next_strike_error_ms"] = {f"{h:g}s_before": v for h, v in pr.items()}
-            del phase
             entry["thesis_pct"] = self.thesis[name]
             by[name] = entry
             main_ok |= name == self.main_name
