@@ -39,6 +39,8 @@ class Walk:
     imu: bool = True
     fsr: bool = True
     truth: bool = True
+    depth_until_s: float | None = None  # depth frames only before this camera time
+    imu_from_s: float = 0.0  # IMU samples only from this time on
 
 
 def camera(w: Walk) -> PinholeCamera:
@@ -92,10 +94,14 @@ def write_walk(path: Path, w: Walk = Walk(), topics=None) -> tuple[Path, Path]:
     events = []  # (stamp, order, kind, payload)
     if w.depth:
         for i in range(int(w.duration_s * w.fps)):
+            if w.depth_until_s is not None and i / w.fps >= w.depth_until_s:
+                break
             t = T0_NS + round(i * 1e9 / w.fps)
             events.append((t, 0, "depth", None))
     if w.imu:
         for i in range(int(w.duration_s * w.imu_hz)):
+            if i / w.imu_hz < w.imu_from_s:
+                continue
             t = T0_NS + shift_ns + round(i * 1e9 / w.imu_hz)
             events.append((t, 1, "imu", None))
     if w.fsr:

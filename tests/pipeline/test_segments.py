@@ -3,13 +3,15 @@ correction of a simulated biased IMU done a segment at a time."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import itertools
 
 import numpy as np
 import pytest
 
-from vdga.pipeline._segments import core_mask, plan_segments, stream_ranges
+from tests.pipeline._make import Walk
+from vdga.pipeline._segments import core_mask, plan_segments, row_edges, stream_ranges
 from vdga.pipeline._spill import SpillColumns
 
 SPEC = {"t": (np.int64, ()), "q": (np.float64, (4,))}
@@ -61,22 +63,24 @@ def test_tail_is_the_last_rows_and_write_overwrites(tmp_path):
 
 
 def test_plan_covers_every_stamp_once_and_margins_reach_out():
-    s0, s1 = 1_000_000_000, 1_000_000_000 + 95 * 10**9
-    one = plan_segments(s0, s1, 100.0, 10.0)
-    assert len(one) == 1 and one[0].whole
-    segs = plan_segments(s0, s1, 30.0, 10.0)
+    assert row_edges(9000, 100.0, 90.0) == []  # 90 s of samples: one segment
+    assert plan_segments([], 10.0)[0].whole
+    # 95 s at 100 Hz in segments of <= 30 s: 4 of 2375 rows.
+    edges_rows = row_edges(9500, 100.0, 30.0)
+    assert edges_rows == [2375, 4750, 7125]
+    t_rows = 1_000_000_000 + np.arange(9500) * 10_000_000
+    segs = plan_segments([int(t_rows[r]) for r in edges_rows], 10.0)
     assert len(segs) == 4 and not segs[0].whole
-    t = np.arange(s0 - 10**9, s1 + 10**9, 10**7)
+    t = np.arange(t_rows[0] - 10**9, t_rows[-1] + 10**9, 10**7)
     owners = sum(core_mask(t, s).astype(int) for s in segs)
     assert np.all(owners == 1)
     for a, b in itertools.pairwise(segs):
         assert a.core_hi_ns == b.core_lo_ns
         assert b.lo_ns == b.core_lo_ns - 10 * 10**9 and a.hi_ns == a.core_hi_ns + 10 * 10**9
-        assert a.core_hi_ns - a.core_lo_ns <= 30 * 10**9 or a.index == 0
 
 
 def test_stream_ranges_partition_rows_even_with_stamps_going_back():
-    segs = plan_segments(0, 100, 25e-9, 5e-9)  # 4 segments of 25 ns, margins of 5 ns
+    segs = plan_segments([25, 50, 75], 5e-9)  # 4 segments, margins of 5 ns
     assert len(segs) == 4
     t = np.array([0, 10, 20, 30, 29, 40, 60, 55, 70, 90, 99])
     ranges = stream_ranges(lambda v, side: int(np.searchsorted(t, v, side)), t.size, segs)
@@ -84,7 +88,7 @@ def test_stream_ranges_partition_rows_even_with_stamps_going_back():
     assert cores[0][0] == 0 and cores[-1][1] == t.size
     assert all(a[1] == b[0] for a, b in itertools.pairwise(cores))
     for (lo, hi), (c0, c1) in ranges:
-        assert lo <= c0 <= c1 <= hi
+        assert max(lo, 0) <= c0 <= c1 <= hi <= t.size
 
 
 def _small_sim(path, duration_s: float, seed: int):
@@ -126,3 +130,37 @@ def test_tilt_correction_in_segments_is_as_good_as_on_the_whole_walk(tmp_path):
     assert abs(errs["seg"]["median"] - errs["whole"]["median"]) < 0.1
     assert errs["seg"]["p95"] < 1.2
     assert errs["raw"]["median"] > 3 * errs["seg"]["median"]
+
+
+@pytest.mark.parametrize(
+    "walk",
+    [
+        Walk(duration_s=60.0, depth_until_s=25.0),  # the camera drops out after 25 s
+        Walk(duration_s=60.0, imu_from_s=30.0),  # the IMU starts after 30 s
+    ],
+    ids=["depth-stops", "imu-late"],
+)
+def test_streams_missing_from_some_segments(tmp_path, walk):
+    """Segments without depth frames or without IMU rows of their own: the run finishes with
+    the rows, strikes and labels of the one-piece run, and a self-trained phase estimate."""
+    from tests.pipeline._make import write_walk
+    from vdga.config import VdgaConfig
+    from vdga.pipeline import PipelineConfig, process_recording
+
+    bag, mount = write_walk(tmp_path / "w.bag", walk)
+    out = {}
+    for name, seg_s in (("whole", 900.0), ("seg", 10.0)):
+        pipe = PipelineConfig(rrd=False, figures=False, segment_s=seg_s, segment_margin_s=5.0)
+        res = process_recording(
+            bag, tmp_path / name, mount=mount, config=VdgaConfig().replace(pipeline=pipe)
+        )
+        with open(tmp_path / name / "gait.csv", newline="") as f:
+            out[name] = (res.summary, list(csv.DictReader(f)))
+    (sw, rw), (ss, rs) = out["whole"], out["seg"]
+    for key in ("stamp_ns", "heel_strike", "phase_ref", "voltage"):
+        assert [r[key] for r in rs] == [r[key] for r in rw]
+    assert ss["gait"]["heel_strikes"] == sw["gait"]["heel_strikes"]
+    model = ss["gait"]["self_trained_model"]
+    assert model["by_features"]["imu"]["honest_pct"]["median_abs"] < 3.0
+    labelled_after_training = [r["phase"] for r in rs if r["phase_ref"]][len(rs) // 2 :]
+    assert all(p != "" for p in labelled_after_training)

@@ -118,9 +118,11 @@ class PipelineConfig:
             raise ConfigError(f"gap_factor must be > 1, got {self.gap_factor}")
         if not self.segment_s >= 10.0:
             raise ConfigError(f"segment_s must be >= 10 seconds, got {self.segment_s}")
-        if not 0.0 <= self.segment_margin_s <= self.segment_s:
+        if not 0.0 <= self.segment_margin_s <= self.segment_s / 2:
+            # A segment is at least half of segment_s long: a longer margin would reach past
+            # its neighbour into a segment whose normals are already corrected.
             raise ConfigError(
-                f"segment_margin_s must lie in [0, segment_s], got {self.segment_margin_s}"
+                f"segment_margin_s must lie in [0, segment_s / 2], got {self.segment_margin_s}"
             )
         if not self.progress_every_s > 0:
             raise ConfigError(f"progress_every_s must be > 0, got {self.progress_every_s}")

@@ -102,7 +102,9 @@ def ground_series(frames: dict | None, timeshift_cam_imu_s: float):
     if frames is None or frames["stamp_ns"].size < 2:
         return None
     t = frames["stamp_ns"]
-    keep = np.concatenate([[True], np.diff(t) > 0])
+    # Frames whose stamp is above every earlier one (stamps that go back are dropped, also
+    # several in a row).
+    keep = np.concatenate([[True], t[1:] > np.maximum.accumulate(t)[:-1]])
     # Usually every frame is kept: then the series are the segment's columns, not copies.
     sel = slice(None) if keep.all() else keep
     return GroundSeries.from_camera_stamps(
@@ -135,7 +137,6 @@ class GaitStage:
         self._labelled = 0
         self._n_rows = 0
         self._table: CsvTable | None = None
-        self.results = None  # SpillColumns of the per-row results
         self.frame_phase = None  # SpillColumns of the per-frame reference phase
         bins = run.config.pipeline.phase_bins
         self.profiles: dict[str, PhaseProfile] = {}
@@ -206,11 +207,17 @@ class GaitStage:
         """Whether there are phase labels (at least 2 heel strikes)."""
         return self.strikes is not None and self.strikes.size >= 2
 
+    def close(self) -> None:
+        """Close gait.csv (idempotent; the run calls it also when it fails)."""
+        if self._table is not None:
+            self._table.close()
+            self._table = None
+
     def _detect(self) -> tuple[np.ndarray, dict]:
         """Heel strikes over the whole FSR: one detection on a one-segment run, else one per
         segment (its margins included, its own strikes kept) with the whole signal's
         threshold."""
-        from vdga.gait import HeelStrikeDetector
+        from vdga.gait import HeelStrikeDetector, parse_fsr_threshold
 
         run = self.run
         cfg = run.config.gait
@@ -224,8 +231,10 @@ class GaitStage:
                 "threshold_v": det.threshold_v_,
                 "rejected": det.n_rejected_,
             }
+        auto = parse_fsr_threshold(cfg.fsr_threshold) == "auto"
+        # Only "auto" needs the whole signal (its percentiles).
         thr, hyst = HeelStrikeDetector(threshold_v=cfg.fsr_threshold, **kw).resolve_threshold(
-            fsr.column("v")
+            fsr.column("v") if auto else np.zeros(0)
         )
         kw["hysteresis_v"] = hyst
         parts, rejected = [], 0
@@ -289,7 +298,6 @@ class GaitStage:
         phase_ref = phase_ref_all[core]
         self._labelled += int(np.isfinite(phase_ref).sum())
         self._n_rows += int(rt.size)
-        cols: dict[str, np.ndarray] = {"t": rt}
         truth_ref = self._truth(data, rt)
         if truth_ref is not None:
             if self.truth_errors is None:
@@ -297,12 +305,7 @@ class GaitStage:
             self.truth_errors.add(truth_ref, phase_ref)
         phase_est = None
         if walk is not None and self.model is not None:
-            pred, phase_est = self.model.segment(data, walk, labels, core)
-            cols.update(pred)
-        if self.results is None:
-            spec = {k: (v.dtype, ()) for k, v in cols.items()}
-            self.results = run._store("gait_rows", spec)
-        self.results.extend(**cols)
+            phase_est = self.model.segment(data, walk, labels, core)
         self._write_rows(data, rows_all, core, phase_ref, phase_est)
         self._profiles(data, src, core, phase_ref)
         self.series_ = {"phase_t": rt, "phase_ref": phase_ref, "phase_est": phase_est}
@@ -421,9 +424,7 @@ class GaitStage:
         """The ``gait`` summary and what the figures use."""
         from vdga.gait import evaluate_strike_timing
 
-        if self._table is not None:
-            self._table.close()
-            self._table = None
+        self.close()
         summ = self.summary
         out: dict[str, Any] = {"summary": summ, "heel_strikes_ns": self.strikes}
         if self.rows is None:

@@ -124,6 +124,8 @@ class PhaseModels:
         self.report: dict[str, Any] = {}
         self.main: int | None = None
         self.errors: dict[tuple[str, int], ErrorColumn] = {}
+        self.pred: dict[int, Any] = {}  # model index -> SpillColumns (t, phase, cadence)
+        self._started = False
         if run.imu is None:
             return
         if run.model_path is not None:
@@ -146,9 +148,13 @@ class PhaseModels:
     # -- first segment: fit ------------------------------------------------------------------
 
     def _start(self, data, walk, labels, core: slice) -> None:
+        """Load or fit the models, at the first segment with IMU rows of its own (with
+        labelled ones, for a self-trained model)."""
         from vdga.gait import PhaseTracker, warn_if_rate_differs
 
-        self.t0_ns = int(walk.stamp_ns[0]) if walk.stamp_ns.size else 0
+        self._started = True
+        # The trackers' time origin: the run's first IMU row (the whole walk's).
+        self.t0_ns = int(self.run.imu.read(0, 1)["t"][0])
         if self.mode == "given":
             model = self._given
             del self._given
@@ -181,10 +187,6 @@ class PhaseModels:
         # Split in time: the first train_fraction of the labelled samples (of the first
         # segment's own rows) train, a gap, the rest of the walk tests.
         tl = t[core][labelled[core]]
-        if tl.size == 0:
-            self.mode = "none"
-            run.skip("phase estimate: no --gait-model and no phase labels to train one")
-            return
         t_split = tl[min(int(pc.train_fraction * tl.size), tl.size - 1)]
         del tl
         gap_ns = int(pc.train_gap_s * 1e9)
@@ -195,7 +197,7 @@ class PhaseModels:
         strides_train = np.unique(labels.stride_index[train]).size
         test0 = labelled & (t >= t_split + gap_ns)
         test0[: core.start] = False
-        test0[core.stop :] = False
+        test0[core.stop :] = False  # (the rows after the core are the next segment's)
         strides_test = np.unique(labels.stride_index[test0]).size
         del test0
         seg = data.seg
@@ -230,7 +232,9 @@ class PhaseModels:
             "by_features": {},
         }
         if not seg.whole:
-            self.report["trained_on"] = f"segment 1 of {seg.count} (pipeline.segment_s)"
+            self.report["trained_on"] = (
+                f"segment {seg.index + 1} of {seg.count} (pipeline.segment_s)"
+            )
         self.wanted = wanted
         self.thesis: dict[str, Any] = {}
         self.thinned: list[int] = []  # the thinning factor of each fit (1: all rows)
@@ -264,26 +268,41 @@ class PhaseModels:
 
     # -- every segment -----------------------------------------------------------------------
 
-    def segment(self, data, walk, labels, core: slice) -> tuple[dict, np.ndarray | None]:
-        """Predict the segment's own rows: ``(columns, gait.csv's phase)``. The columns
-        (``phase_K``, ``cadence_K``: the tracked phase and cadence of model K) have the same
-        keys in every segment; the errors against the labels are gathered here."""
+    def segment(self, data, walk, labels, core: slice) -> np.ndarray | None:
+        """Predict the segment's own rows; returns gait.csv's phase (None before the models
+        exist). The tracked phase and cadence of model K go to its column file ``pred_K``
+        (for the next-strike scores), the errors against the labels are gathered here."""
         from vdga.gait import predict_rows
 
-        if data.seg.first:
-            self._start(data, walk, labels, core)
         ref = labels.phase[core] if labels is not None else None
+        if not self._started and self.mode != "none":
+            ready = core.stop > core.start and (
+                self.mode == "given" or (ref is not None and np.isfinite(ref).any())
+            )
+            if not ready:
+                return None
+            self._start(data, walk, labels, core)
         if self.mode == "self" and ref is not None:
             t = walk.stamp_ns[core]
             test = np.isfinite(ref) & (t >= self.t_split + self.gap_ns)
             self._test_strides[labels.stride_index[core][test]] = True
             self._n_test += int(test.sum())
-        cols: dict[str, np.ndarray] = {}
         csv_phase = None
         for k, (_, model, tracker) in enumerate(self.models):
-            pred = predict_rows(model, walk, core, tracker=tracker, t0_ns=self.t0_ns)
-            cols[f"phase_{k}"] = pred["phase"]
-            cols[f"cadence_{k}"] = pred["cadence_hz"]
+            if model.features.uses_ground and walk.ground is None:
+                # A segment without depth frames (the camera dropped out): no estimate from
+                # a model on ground features; its tracker waits for the next rows it has.
+                n = core.stop - core.start
+                pred = dict.fromkeys(("raw_phase", "phase", "cadence_hz"), np.full(n, np.nan))
+            else:
+                pred = predict_rows(model, walk, core, tracker=tracker, t0_ns=self.t0_ns)
+            if k not in self.pred:
+                self.pred[k] = self.run._store(
+                    f"pred_{k}", {"t": (np.int64, ()), "phase": (np.float64, ()),
+                                  "cadence": (np.float64, ())},
+                )  # fmt: skip
+            self.pred[k].extend(t=walk.stamp_ns[core], phase=pred["phase"],
+                                cadence=pred["cadence_hz"])  # fmt: skip
             if self.mode == "given":
                 if ref is not None:
                     self._errors(("tracked", k)).add(ref, pred["phase"])
@@ -293,7 +312,7 @@ class PhaseModels:
             if k == self.main:
                 # gait.csv: a given model's tracked phase, a self-trained one's raw phase.
                 csv_phase = pred["phase" if self.mode == "given" else "raw_phase"]
-        return cols, csv_phase
+        return csv_phase
 
     def _errors(self, key: tuple[str, int]) -> ErrorColumn:
         if key not in self.errors:
@@ -303,7 +322,9 @@ class PhaseModels:
     # -- the end: scores ---------------------------------------------------------------------
 
     def finish(self, out: dict[str, Any]) -> None:
-        if self.mode == "given" and self.models:
+        if self.mode == "self" and not self._started:
+            self.run.skip("phase estimate: no --gait-model and no phase labels to train one")
+        elif self.mode == "given" and self.models:
             self._finish_given(out)
         elif self.mode == "self":
             self._finish_self(out)
@@ -324,11 +345,9 @@ class PhaseModels:
         from vdga.gait import evaluate_strike_prediction
 
         run = self.run
-        res = self.stage.results
         summ = out["summary"]
         report = self.report
         pc = run.config.pipeline
-        t = res.column("t")
         t_test0 = self.t_split + self.gap_ns
         report["test_strides"] = int(self._test_strides.sum())
         report["test_samples"] = self._n_test
@@ -360,13 +379,13 @@ class PhaseModels:
                 continue
             if strikes is not None and strikes.size:
                 # The IMU stamps increase (the run sorts them): the test part is a tail.
-                sel = int(np.searchsorted(t, t_test0, side="left"))
-                hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t[-1])]
-                if hs.size and t.size - sel > 1:
-                    tail = res.read(sel, res.n, [f"phase_{k}", f"cadence_{k}"])
-                    pr = evaluate_strike_prediction(
-                        t[sel:], tail[f"phase_{k}"], tail[f"cadence_{k}"], hs
-                    )
+                st = self.pred[k]
+                sel = st.searchsorted("t", t_test0)
+                t_end = int(st.last("t")) if st.n else t_test0
+                hs = strikes[(strikes > t_test0 + 600_000_000) & (strikes <= t_end)]
+                if hs.size and st.n - sel > 1:
+                    tail = st.read(sel, st.n)
+                    pr = evaluate_strike_prediction(tail["t"], tail["phase"], tail["cadence"], hs)
                     del tail
                     entry["next_strike_error_ms"] = {f"{h:g}s_before": v for h, v in pr.items()}
             entry["thesis_pct"] = self.thesis[name]

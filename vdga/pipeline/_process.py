@@ -37,7 +37,7 @@ from vdga.conventions import GROUND_COLUMNS, NS_PER_S, FrameStatus
 from vdga.geometry import MountCalibration
 from vdga.pipeline._frames import STATUS_CODES, FrameColumns
 from vdga.pipeline._outputs import CsvTable, OutputFolder, file_sha256, input_fingerprint
-from vdga.pipeline._segments import Segment, plan_segments, stream_ranges
+from vdga.pipeline._segments import Segment, plan_segments, row_edges, stream_ranges
 from vdga.pipeline._spill import SpillColumns
 from vdga.records import StreamKind
 
@@ -295,6 +295,8 @@ class _Run:
             self.timing["total"] = time.perf_counter() - t_start
             return self._write_summary()
         finally:
+            if getattr(self, "gait_stage", None) is not None:
+                self.gait_stage.close()  # gait.csv, when the run failed before its end
             for store in self._stores:
                 store.close()
             import shutil
@@ -640,17 +642,28 @@ class _Run:
     # -- the whole-walk stages, one segment at a time -------------------------------------
 
     def _plan(self) -> list[Segment]:
-        """The run's segments, from the span of its streams (IMU clock)."""
-        ends = []
-        for store, col, shift in (
-            (self.imu, "t", 0), (self.fsr, "t", 0), (self.frames, "stamp_ns", self.shift_ns)
-        ):  # fmt: skip
-            if store is not None and store.n:
-                ends.append(int(store.read(0, 1, [col])[col][0]) + shift)
-                ends.append(int(store.read(store.n - 1, store.n, [col])[col][0]) + shift)
+        """The run's segments: equal numbers of rows of its main stream (the IMU, else the
+        depth frames, else the FSR), at most ``pipeline.segment_s`` of its samples each."""
         pc = self.config.pipeline
-        lo, hi = (min(ends), max(ends)) if ends else (0, 0)
-        return plan_segments(lo, hi, pc.segment_s, pc.segment_margin_s)
+        for store, col, shift in (
+            (self.imu, "t", 0),
+            (self.frames if self.has_depth else None, "stamp_ns", self.shift_ns),
+            (self.fsr, "t", 0),
+        ):
+            if store is None or store.n < 2:
+                continue
+            t = store.column(col)
+            dt = np.diff(t)
+            rate = 1e9 / float(np.median(dt)) if dt.size and np.median(dt) > 0 else 0.0
+            del t, dt
+            if rate <= 0:
+                continue
+            rows = row_edges(store.n, rate, pc.segment_s)
+            # Boundaries at those rows' stamps (non-decreasing even where stamps go back).
+            edges = [int(store.read(r, r + 1, [col])[col][0]) + shift for r in rows]
+            return plan_segments(list(np.maximum.accumulate(edges)) if edges else [],
+                                 pc.segment_margin_s)  # fmt: skip
+        return plan_segments([], pc.segment_margin_s)
 
     def _plan_ranges(self) -> None:
         """The run's segments and each stream's rows in them."""
@@ -659,8 +672,8 @@ class _Run:
         if len(segs) > 1:
             self.notes.append(
                 f"processed in {len(segs)} segments of <= {self.config.pipeline.segment_s / 60:.3g} "
-                "min (pipeline.segment_s): the tilt fit and smoother per segment; the "
-                "self-trained phase model trained on the first segment"
+                "min of samples (pipeline.segment_s; docs/pipeline.md, 'Long recordings in "
+                "segments')"
             )
         self.ranges = {}
         for name, store, col, shift in (
@@ -701,6 +714,8 @@ class _Run:
                 if data.frames is not None:
                     self._tilt_correction(data)
                     self._write_ground_rows(data, table)
+                self.skipped.extend(self._gait_skips)
+                self._gait_skips = []
                 if self._rec is not None:
                     data.truth = self._read_truth(seg)
                 self._segment_metrics(data)
@@ -931,7 +946,12 @@ class _Run:
 
         t0 = time.perf_counter()
         self.gait_stage = GaitStage(self)
+        i0 = len(self.skipped)
         self.gait_stage.prelude()
+        # What the gait stage could not do is said after the first segment's tilt step (the
+        # order of a whole-walk run: ground first, then gait).
+        self._gait_skips = self.skipped[i0:]
+        del self.skipped[i0:]
         self._tick("gait", t0)
 
     def _gait_segment(self, data) -> None:

@@ -2,7 +2,8 @@
 
 A recording up to ``pipeline.segment_s`` long is one segment, whose data are the whole
 series: every stage then computes exactly what it computes on the whole walk. A longer one
-is cut into ``ceil(duration / segment_s)`` equal segments; each stage reads a segment's
+is cut into equal segments of at most ``segment_s`` of its main stream's samples (the IMU's,
+else the depth frames', else the FSR's); each stage reads a segment's
 rows with ``segment_margin_s`` on either side (its filters and features see the same
 neighbourhood as on the whole walk) and keeps the results of the segment's own rows (its
 *core*). Every row belongs to exactly one core: the first starts at -inf, the last ends at
@@ -18,9 +19,11 @@ import numpy as np
 
 from vdga.conventions import NS_PER_S
 
-__all__ = ["Segment", "core_mask", "plan_segments", "stream_ranges"]
+__all__ = ["Segment", "SegmentData", "core_mask", "plan_segments", "row_edges", "stream_ranges"]
 
 _INF_NS = 2**62
+#: Rows read beyond a segment's margins on either side.
+_EXTRA_ROWS = 2
 
 
 @dataclass(frozen=True)
@@ -45,30 +48,45 @@ class Segment:
         return self.index == 0
 
 
-def plan_segments(start_ns: int, end_ns: int, segment_s: float, margin_s: float) -> list[Segment]:
-    """Equal segments of at most ``segment_s`` covering ``[start_ns, end_ns]``.
+def plan_segments(edges_ns: list[int], margin_s: float) -> list[Segment]:
+    """Segments between the given inner boundaries (IMU clock, increasing).
+
+    Parameters
+    ----------
+    edges_ns : list of int
+        Where one segment's own rows end and the next one's begin, nanoseconds; empty: one
+        segment that reads and keeps everything.
+    margin_s : float
+        Seconds read beyond each inner boundary.
 
     Returns
     -------
     list of Segment
-        One segment (reading everything) when the span is at most ``segment_s``.
     """
-    span = max(int(end_ns) - int(start_ns), 0)
-    n = max(1, math.ceil(span / (segment_s * NS_PER_S) - 1e-9))
-    edges = [int(start_ns) + (span * k) // n for k in range(n + 1)]
     margin = round(margin_s * NS_PER_S)
-    out = []
-    for k in range(n):
-        lo = -_INF_NS if k == 0 else edges[k]
-        hi = _INF_NS if k == n - 1 else edges[k + 1]
-        out.append(
-            Segment(
-                index=k, count=n, core_lo_ns=lo, core_hi_ns=hi,
-                lo_ns=-_INF_NS if k == 0 else lo - margin,
-                hi_ns=_INF_NS if k == n - 1 else hi + margin,
-            )
-        )  # fmt: skip
-    return out
+    bounds = [-_INF_NS, *(int(e) for e in edges_ns), _INF_NS]
+    n = len(bounds) - 1
+    return [
+        Segment(
+            index=k, count=n, core_lo_ns=bounds[k], core_hi_ns=bounds[k + 1],
+            lo_ns=-_INF_NS if k == 0 else bounds[k] - margin,
+            hi_ns=_INF_NS if k == n - 1 else bounds[k + 1] + margin,
+        )
+        for k in range(n)
+    ]  # fmt: skip
+
+
+def row_edges(n: int, rate_hz: float, segment_s: float) -> list[int]:
+    """Rows at which a stream of ``n`` rows at ``rate_hz`` is cut into equal segments of at
+    most ``segment_s`` of samples (none when it fits in one).
+
+    Cutting by rows (not by the span of the stamps) keeps every segment's size bounded by
+    its samples: a stray stamp years away or a clock that jumps cannot make millions of
+    empty segments, and a pause in the recording does not make a segment larger.
+    """
+    per = max(int(segment_s * rate_hz), 1)
+    k = max(1, math.ceil(n / per - 1e-9))
+    return [round(i * n / k) for i in range(1, k)]
 
 
 def stream_ranges(
@@ -93,7 +111,9 @@ def stream_ranges(
     list of ((lo, hi), (core_lo, core_hi))
         Per segment, the rows it reads and the rows it keeps. The kept ranges partition
         ``0..n`` in order even when the stamps are not sorted everywhere (a recording with
-        stamps that go back): the bounds are made non-decreasing.
+        stamps that go back): the bounds are made non-decreasing. The rows read reach
+        ``_EXTRA_ROWS`` beyond the margins, so that a stream with a gap longer than a margin
+        still has the neighbours of the segment's own rows (interpolation, nearest rows).
     """
 
     def at(t: int) -> int:
@@ -107,7 +127,9 @@ def stream_ranges(
     out = []
     for k, s in enumerate(segments):
         c0, c1 = int(bounds[k]), int(bounds[k + 1])
-        out.append(((min(at(s.lo_ns), c0), max(at(s.hi_ns), c1)), (c0, c1)))
+        lo = max(min(at(s.lo_ns), c0) - _EXTRA_ROWS, 0)
+        hi = min(max(at(s.hi_ns), c1) + _EXTRA_ROWS, n)
+        out.append(((lo, hi), (c0, c1)))
     return out
 
 

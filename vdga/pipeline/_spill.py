@@ -48,10 +48,15 @@ class SpillColumns:
         self.folder.mkdir(parents=True, exist_ok=True)
         self._spec = {k: (np.dtype(d), tuple(s)) for k, (d, s) in spec.items()}
         self._block = int(block_rows)
-        self._fd = {
-            k: os.open(self.folder / f"{k}.bin", os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o600)
-            for k in self._spec
-        }
+        self._fd: dict[str, int] = {}
+        try:
+            for k in self._spec:
+                self._fd[k] = os.open(
+                    self.folder / f"{k}.bin", os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o600
+                )
+        except OSError:
+            self.close()  # the files opened so far
+            raise
         self._row_bytes = {k: d.itemsize * int(np.prod(s)) for k, (d, s) in self._spec.items()}
         self._buf = self._new_block()
         self._prev: dict[str, np.ndarray] | None = None  # the last block written
@@ -118,6 +123,8 @@ class SpillColumns:
         hi = lo + len(a)
         if lo < 0 or hi > self.n:
             raise IndexError(f"rows {lo}..{hi} outside 0..{self.n}")
+        if lo == hi:
+            return  # (a zero-size memoryview cannot be cast)
         os.pwritev(self._fd[name], [memoryview(a).cast("B")], lo * self._row_bytes[name])
         if self._prev is not None:
             # Keep the in-memory copy of the last written block in step.
