@@ -28,6 +28,7 @@ import numpy as np
 from vdga._errors import InputError, VdgaError
 from vdga.conventions import GAIT_COLUMNS, NS_PER_S
 from vdga.pipeline._outputs import CsvTable
+from vdga.pipeline._segments import core_mask
 
 if TYPE_CHECKING:
     from vdga.pipeline._process import _Run
@@ -243,11 +244,8 @@ class GaitStage:
                 continue
             b = fsr.read(lo, hi)
             det = HeelStrikeDetector(threshold_v=thr, **kw).detect(b["t"], b["v"])
-            own = (det.heel_strikes_ns_ >= seg.core_lo_ns) & (det.heel_strikes_ns_ < seg.core_hi_ns)
-            parts.append(det.heel_strikes_ns_[own])
-            rejected += int(
-                ((det.rejected_ns_ >= seg.core_lo_ns) & (det.rejected_ns_ < seg.core_hi_ns)).sum()
-            )
+            parts.append(det.heel_strikes_ns_[core_mask(det.heel_strikes_ns_, seg)])
+            rejected += int(core_mask(det.rejected_ns_, seg).sum())
         strikes = np.concatenate(parts) if parts else np.zeros(0, np.int64)
         return strikes, {"threshold_v": thr, "rejected": rejected}
 
@@ -341,7 +339,7 @@ class GaitStage:
         if truth.heel_strike_ns is not None:
             self._has_truth_strikes = True
             hs = np.asarray(truth.heel_strike_ns, dtype=np.int64)
-            self._truth_strikes.append(hs[(hs >= seg.core_lo_ns) & (hs < seg.core_hi_ns)])
+            self._truth_strikes.append(hs[core_mask(hs, seg)])
         if truth.gait_phase is None or not self.labelling:
             return None
         t_true, ph_true = truth.gait_phase

@@ -271,6 +271,9 @@ class _Run:
         self.notes: list[str] = []
         self.timing: dict[str, float] = {}
         self.summary: dict[str, Any] = {}
+        self.imu_stats: dict | None = None  # rates and gaps of the streams (summary.json)
+        self.fsr_stats: dict | None = None
+        self.frame_stats: dict | None = None
         self.shift_ns = round(mount.timeshift_cam_imu_s * NS_PER_S) if mount else 0
 
     def skip(self, what: str) -> None:
@@ -351,6 +354,11 @@ class _Run:
                 self._pass(rec, kinds, counts["depth"])
                 rec.release_index(truth_topics)  # the streamed topics' index goes now
                 self.frames.flush()
+                self.frame_stats = (
+                    _gaps(self.frames.column("stamp_ns"), cfg.pipeline.gap_factor)
+                    if self.frames.n
+                    else None
+                )
                 self.imu = self._finish_imu()
                 self.fsr = self._finish_fsr()
                 self._rec = rec if want_truth else None
@@ -645,19 +653,14 @@ class _Run:
         """The run's segments: equal numbers of rows of its main stream (the IMU, else the
         depth frames, else the FSR), at most ``pipeline.segment_s`` of its samples each."""
         pc = self.config.pipeline
-        for store, col, shift in (
-            (self.imu, "t", 0),
-            (self.frames if self.has_depth else None, "stamp_ns", self.shift_ns),
-            (self.fsr, "t", 0),
+        for store, col, shift, stats in (
+            (self.imu, "t", 0, self.imu_stats),
+            (self.frames if self.has_depth else None, "stamp_ns", self.shift_ns, self.frame_stats),
+            (self.fsr, "t", 0, self.fsr_stats),
         ):
-            if store is None or store.n < 2:
+            if store is None or store.n < 2 or not (stats or {}).get("rate_hz"):
                 continue
-            t = store.column(col)
-            dt = np.diff(t)
-            rate = 1e9 / float(np.median(dt)) if dt.size and np.median(dt) > 0 else 0.0
-            del t, dt
-            if rate <= 0:
-                continue
+            rate = stats["rate_hz"]
             rows = row_edges(store.n, rate, pc.segment_s)
             # Boundaries at those rows' stamps (non-decreasing even where stamps go back).
             edges = [int(store.read(r, r + 1, [col])[col][0]) + shift for r in rows]
@@ -1040,7 +1043,7 @@ class _Run:
         streams = {}
         nframes = int(frames.n)
         if nframes:
-            streams["depth"] = _gaps(frames.column("stamp_ns"), self.config.pipeline.gap_factor)
+            streams["depth"] = self.frame_stats
         if self.imu is not None:
             streams["imu"] = self.imu_stats
         if self.fsr is not None:
