@@ -164,3 +164,29 @@ def test_streams_missing_from_some_segments(tmp_path, walk):
     assert model["by_features"]["imu"]["honest_pct"]["median_abs"] < 3.0
     labelled_after_training = [r["phase"] for r in rs if r["phase_ref"]][len(rs) // 2 :]
     assert all(p != "" for p in labelled_after_training)
+
+
+def test_a_full_disk_is_one_clear_error_and_publishes_nothing(tmp_path, monkeypatch):
+    """The spilled series need disk: a full disk while writing them is a VdgaError naming the
+    output folder (the CLI's one line), and the output folder gets no marker or file."""
+    import errno
+    import os as _os
+
+    from tests.pipeline._make import write_walk
+    from vdga import VdgaError
+    from vdga.config import VdgaConfig
+    from vdga.pipeline import PipelineConfig, _spill, process_recording
+
+    bag, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=3.0))
+    calls = []
+
+    def full(fd, buffers, offset):
+        calls.append(offset)
+        raise OSError(errno.ENOSPC, _os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(_spill.os, "pwritev", full)
+    cfg = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False, figures=False))
+    with pytest.raises(VdgaError, match="No space left on device") as err:
+        process_recording(bag, tmp_path / "out", mount=mount, config=cfg)
+    assert str(tmp_path / "out") in str(err.value) and calls
+    assert [p.name for p in (tmp_path / "out").iterdir()] == []

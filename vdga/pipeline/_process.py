@@ -22,6 +22,7 @@ and the per-sample series go to files in the work folder, docs/pipeline.md "Memo
 
 from __future__ import annotations
 
+import errno
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from vdga._errors import InputError, RecordingError
+from vdga._errors import InputError, RecordingError, VdgaError
 from vdga._log import logger
 from vdga.config import VdgaConfig, config_hash, dump_config
 from vdga.conventions import GROUND_COLUMNS, NS_PER_S, FrameStatus
@@ -209,12 +210,23 @@ def process_recording(
         load_model(model_path)  # a bad model fails now, not after the depth pass
     marker = run_fingerprint(recording, config, mount, model_path)
     folder = OutputFolder(out_dir)
-    with folder as work:
-        summary = _Run(recording, work, mount, config, model_path, progress).run()
-        marker["summary"] = {
-            k: summary.get(k) for k in ("duration_s", "counts", "skipped", "timing")
-        }
-        folder.commit(marker)
+    try:
+        with folder as work:
+            summary = _Run(recording, work, mount, config, model_path, progress).run()
+            marker["summary"] = {
+                k: summary.get(k) for k in ("duration_s", "counts", "skipped", "timing")
+            }
+            folder.commit(marker)
+    except OSError as exc:
+        # The output side failing (a full disk: the run also spills its series there) is
+        # one line for the user, like a bad input; nothing was published.
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EROFS):
+            raise
+        raise VdgaError(
+            f"{out_dir}: cannot write the outputs of {recording.name} ({exc.strerror}); "
+            "nothing was published (the run needs ~90 MB of free space per hour of recording "
+            "for its work files, besides its outputs)"
+        ) from None
     return ProcessResult(recording, Path(out_dir), summary)
 
 
