@@ -190,3 +190,29 @@ def test_a_full_disk_is_one_clear_error_and_publishes_nothing(tmp_path, monkeypa
         process_recording(bag, tmp_path / "out", mount=mount, config=cfg)
     assert str(tmp_path / "out") in str(err.value) and calls
     assert [p.name for p in (tmp_path / "out").iterdir()] == []
+
+
+def test_segmented_model_without_test_strides_is_reported_not_evaluated(tmp_path):
+    """In segments the test part is only known at the end: a model fitted on the first
+    segment that has nothing left to test on is reported (its phase is in gait.csv) as not
+    evaluated; in one piece it is not fitted at all."""
+    from tests.pipeline._make import write_walk
+    from vdga.config import VdgaConfig
+    from vdga.pipeline import PipelineConfig, process_recording
+
+    bag, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=30.0))
+    res = {}
+    for name, seg_s in (("whole", 900.0), ("seg", 10.0)):
+        pipe = PipelineConfig(
+            rrd=False, figures=False, segment_s=seg_s, segment_margin_s=5.0, train_gap_s=100.0
+        )
+        res[name] = process_recording(
+            bag, tmp_path / name, mount=mount, config=VdgaConfig().replace(pipeline=pipe)
+        ).summary
+    assert "self_trained_model" not in res["whole"]["gait"]
+    model = res["seg"]["gait"]["self_trained_model"]
+    assert model["test_strides"] == 0 and model["phase_column"] is not None
+    assert all(str(v).startswith("not computed") for v in model["by_features"].values())
+    assert any("not evaluated" in s for s in res["seg"]["skipped"])
+    with open(tmp_path / "seg" / "gait.csv", newline="") as f:
+        assert any(r["phase"] for r in csv.DictReader(f))

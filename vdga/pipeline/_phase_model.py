@@ -352,9 +352,15 @@ class PhaseModels:
         report["test_strides"] = int(self._test_strides.sum())
         report["test_samples"] = self._n_test
         if report["test_strides"] < 1:
+            # Only on a run in segments (one segment checks this before fitting): the model
+            # exists and gait.csv has its phase, but nothing is left to test it on.
+            why = "not computed: no test stride after the training part (pipeline.train_fraction)"
+            report["by_features"] = {n: report["by_features"].get(n, why) for n in self.wanted}
+            report["phase_column"] = self.main_name if self.main is not None else None
+            summ["self_trained_model"] = report
             run.skip(
                 f"self-trained phase model: {report['train_strides']} training / 0 test "
-                f"strides (need >= {pc.min_train_strides} and >= 1)"
+                f"strides (need >= {pc.min_train_strides} and >= 1): not evaluated"
             )
             return
         # Heel-strike prediction is scored against the true strikes when the recording has
