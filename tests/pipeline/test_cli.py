@@ -137,9 +137,10 @@ def _interrupt(cmd, started, *, group: bool):
 
 def _assert_interrupted(code, err):
     # One clear line, the shell's exit status for SIGINT, no traceback. A shell reports 130
-    # both for exit(130) and for a death by SIGINT (-2 here). Rarely (~1 in 30 interrupts
-    # late in a run, measured; root cause not found) the process dies by the signal after
-    # its cleanup and the message: what the user sees and what is left on disk are the same.
+    # both for exit(130) and for a death by SIGINT (-2 here): under `python -m`, CPython
+    # ended the process by the signal when the interrupt had landed in a string exec (a lazy
+    # import), after our cleanup and message (~1 in 30 late interrupts; vdga.cli clears that
+    # now, and the status a user's shell sees was 130 either way).
     assert code in (130, -2), err
     assert err.strip().splitlines()[-1] == "vdga: interrupted", err
     assert err.count("vdga: interrupted") == 1 and "Traceback" not in err, err

@@ -61,6 +61,12 @@ _register()
 
 
 def _interrupted() -> None:
+    # Under `python -m vdga`, CPython ends the process by SIGINT (status -2, not 130) when a
+    # KeyboardInterrupt ever left a string exec/eval, even one handled afterwards (Ctrl-C
+    # landing in a lazy import that builds a dataclass): Py_RunMain checks a flag that every
+    # string evaluation clears when it starts. Evaluating a constant clears it, so the
+    # status is 130 either way (the `vdga` console script is not affected).
+    eval("0")
     if sys.stderr.isatty():
         sys.stderr.write("\r\033[K")  # clear a progress bar's line: the message stands alone
     typer.echo("vdga: interrupted", err=True)
