@@ -88,7 +88,7 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
         a1.legend(loc="upper right", ncols=3)
         a2.legend(loc="upper right", ncols=3)
         save(fig, "fig27_imu_cycle.png")
-    fp_store = getattr(run.gait_stage, "frame_phase", None)
+    fp_store = run.gait_stage.frame_phase
     if fp_store is not None and fp_store.n == run.frames.n and fp_store.n:
         fphase = fp_store.column("phase")
         nw = run.frames.column("normal_w")
@@ -111,7 +111,7 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
                    title=f"Fig. 28 — ground normal across the gait cycle ({title})")  # fmt: skip
             a1.legend(loc="center right", ncols=3, markerscale=4)
             _band(a2, fphase, err, bins, "tab:purple", "angle to the mean normal")
-            errors = getattr(run, "frame_errors", None)
+            errors = run.frame_errors
             if errors is not None and errors.store is not None:
                 truth_err = errors.store.column("normal_err_deg")
                 if np.isfinite(truth_err).any():

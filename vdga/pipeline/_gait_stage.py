@@ -9,9 +9,10 @@ The stage works a time segment at a time (:mod:`vdga.pipeline._segments`):
   same threshold (an ``"auto"`` threshold is resolved on the whole signal); the stride
   statistics (they depend on the strikes only);
 - :meth:`GaitStage.segment`: the segment's own rows: phase labels, the phase model (given;
-  or, in the first segment, trained on the first part of the walk, see
+  or, at the first segment with labelled IMU rows, trained on its first part, see
   :mod:`vdga.pipeline._phase_model`), its prediction with the tracker carried over from the
-  previous segment, gait.csv rows, the result columns (to files) and the figures' profiles;
+  previous segment, gait.csv rows, the result and error columns (to files) and the figures'
+  profiles;
 - :meth:`GaitStage.finish`: the whole walk's statistics, from the result columns read back
   one or two at a time.
 
@@ -142,6 +143,7 @@ class GaitStage:
         bins = run.config.pipeline.phase_bins
         self.profiles: dict[str, PhaseProfile] = {}
         self._bins = bins
+        self._stride_stats = None  # median/mean/std of the accepted strides, s
         self._truth_strikes: list[np.ndarray] = []
         self._has_truth_strikes = False
         self.truth_errors = None  # ErrorColumn: the labels against the simulator's phase
@@ -215,23 +217,15 @@ class GaitStage:
             self._table = None
 
     def _detect(self) -> tuple[np.ndarray, dict]:
-        """Heel strikes over the whole FSR: one detection on a one-segment run, else one per
-        segment (its margins included, its own strikes kept) with the whole signal's
-        threshold."""
+        """Heel strikes over the whole FSR: one detection per segment (its margins included,
+        its own strikes kept) with the whole signal's threshold (a one-segment run: one
+        detection on the whole signal)."""
         from vdga.gait import HeelStrikeDetector, parse_fsr_threshold
 
         run = self.run
         cfg = run.config.gait
         fsr = run.fsr
         kw = {"hysteresis_v": cfg.fsr_hysteresis_v, "refractory_s": cfg.refractory_s}
-        segs = run.segments
-        if len(segs) == 1:
-            b = fsr.read(0, fsr.n)
-            det = HeelStrikeDetector(threshold_v=cfg.fsr_threshold, **kw).detect(b["t"], b["v"])
-            return det.heel_strikes_ns_, {
-                "threshold_v": det.threshold_v_,
-                "rejected": det.n_rejected_,
-            }
         auto = parse_fsr_threshold(cfg.fsr_threshold) == "auto"
         # Only "auto" needs the whole signal (its percentiles).
         thr, hyst = HeelStrikeDetector(threshold_v=cfg.fsr_threshold, **kw).resolve_threshold(
@@ -239,8 +233,8 @@ class GaitStage:
         )
         kw["hysteresis_v"] = hyst
         parts, rejected = [], 0
-        for seg, ((lo, hi), _) in zip(segs, run.ranges["fsr"], strict=True):
-            if hi - lo < 2:
+        for seg, ((lo, hi), _) in zip(run.segments, run.ranges["fsr"], strict=True):
+            if hi - lo < 2 and not seg.whole:
                 continue
             b = fsr.read(lo, hi)
             det = HeelStrikeDetector(threshold_v=thr, **kw).detect(b["t"], b["v"])
@@ -304,8 +298,15 @@ class GaitStage:
         phase_est = None
         if walk is not None and self.model is not None:
             phase_est = self.model.segment(data, walk, labels, core)
-        self._write_rows(data, rows_all, core, phase_ref, phase_est)
-        self._profiles(data, src, core, phase_ref)
+        fsr = data.fsr
+        # The heel FSR's voltage at the segment's own rows (NaN outside it or without FSR).
+        voltage = (
+            np.interp(rt, fsr["t"], fsr["v"], left=np.nan, right=np.nan)
+            if fsr is not None and fsr["t"].size
+            else None
+        )
+        self._write_rows(rows_all, core, phase_ref, phase_est, voltage)
+        self._profiles(src, core, phase_ref, voltage)
         self.series_ = {"phase_t": rt, "phase_ref": phase_ref, "phase_est": phase_est}
 
     def _frame_phase(self, data: SegmentData) -> None:
@@ -357,11 +358,11 @@ class GaitStage:
 
     def _write_rows(
         self,
-        data: SegmentData,
         rows_all: np.ndarray,
         core: slice,
         phase_ref: np.ndarray,
         phase_est: np.ndarray | None,
+        voltage: np.ndarray | None,
     ) -> None:
         """gait.csv rows of the segment's own rows, block by block (strings of a whole walk's
         rows, ~25 MB per 10 minutes, are never held)."""
@@ -373,17 +374,12 @@ class GaitStage:
         struck = _nearest_rows(rows_all, strikes) if strikes is not None else np.zeros(0, int)
         struck = struck[(struck >= c0) & (struck < c1)] - c0
         rt = rows_all[core]
-        fsr = data.fsr
         for i in range(0, rt.size, _CSV_BLOCK):
             sl = slice(i, i + _CSV_BLOCK)
             r = rt[sl]
             # t on the camera clock (IMU and FSR stamps are shifted back by the timeshift).
             t_s = (r - run.shift_ns - run.t0_ns) / NS_PER_S
-            voltage = (
-                np.interp(r, fsr["t"], fsr["v"], left=np.nan, right=np.nan)
-                if fsr is not None and fsr["t"].size
-                else np.full(r.shape, np.nan)
-            )
+            v_b = voltage[sl] if voltage is not None else np.full(r.shape, np.nan)
             flag = np.zeros(r.shape, dtype=np.int8)
             flag[struck[(struck >= i) & (struck < i + r.size)] - i] = 1
             est = phase_est[sl] if phase_est is not None else np.full(r.shape, np.nan)
@@ -391,26 +387,25 @@ class GaitStage:
                 [
                     (_fmt(a, 6), int(s), _fmt(v, 4), int(h), _fmt(p, 5), _fmt(e, 5))
                     for a, s, v, h, p, e in zip(
-                        t_s.tolist(), r.tolist(), voltage.tolist(), flag.tolist(),
+                        t_s.tolist(), r.tolist(), v_b.tolist(), flag.tolist(),
                         phase_ref[sl].tolist(), est.tolist(),
                         strict=False,
                     )
                 ]
             )  # fmt: skip
 
-    def _profiles(self, data: SegmentData, src: dict, core: slice, phase_ref: np.ndarray) -> None:
+    def _profiles(
+        self, src: dict, core: slice, phase_ref: np.ndarray, voltage: np.ndarray | None
+    ) -> None:
         """The across-the-cycle profiles of Figures 26-27 (FSR voltage, gyro, accel)."""
         if not np.isfinite(phase_ref).any():
             return
-        run = self.run
-        fsr = data.fsr
 
         def add(name: str, values: np.ndarray) -> None:
             self.profiles.setdefault(name, PhaseProfile(self._bins)).add(phase_ref, values)
 
-        if run.fsr is not None and fsr is not None and fsr["t"].size:
-            rt = src["t"][core]
-            add("voltage", np.interp(rt, fsr["t"], fsr["v"], left=np.nan, right=np.nan))
+        if voltage is not None:
+            add("voltage", voltage)
         if self.rows == "imu":
             for i, axis in enumerate("xyz"):
                 add(f"gyro_{axis}", src["gyro"][core, i])
@@ -432,7 +427,7 @@ class GaitStage:
             items = list(summ.items())
             at = self._summ_labels_at
             extra = {"labelled_share": self._labelled / self._n_rows if self._n_rows else 0.0}
-            if hasattr(self, "_stride_stats"):
+            if self._stride_stats is not None:
                 extra["stride_s"] = self._stride_stats
                 extra["cadence_strides_per_min"] = 60.0 / self._stride_stats["median"]
             summ.clear()

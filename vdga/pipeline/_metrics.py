@@ -86,7 +86,7 @@ def ground_metrics(run: _Run) -> dict[str, Any]:
         # Figure 28's error: angle of each estimate to the walk's average normal.
         out["normal_to_mean_deg"] = _stats(_angle_deg(nw, np.broadcast_to(mean_n, nw.shape)))
     del nw
-    errors = getattr(run, "frame_errors", None)
+    errors = run.frame_errors
     if errors is not None and errors.store is not None:
         out["vs_truth"] = errors.summary(ok, has_w)
     return out

@@ -112,9 +112,10 @@ def _thinned(fit, factors: list[int]):
 
 
 class PhaseModels:
-    """The phase models of a run's gait stage: fitted (or loaded) in the first segment,
-    predicting every segment's own rows with their trackers carried over, scored at the end
-    from the result columns (``raw_K``, ``phase_K``, ``cadence_K`` for model K)."""
+    """The phase models of a run's gait stage: fitted (or loaded) at the first segment with
+    (labelled) IMU rows of its own, predicting every segment's own rows with their trackers
+    carried over, scored at the end from the column files (per model K: ``pred_K`` with its rows' stamps, tracked phase and
+    cadence; its wrapped errors against the labels in ``err_raw_K`` / ``err_tracked_K``)."""
 
     def __init__(self, run: _Run, stage) -> None:
         self.run = run

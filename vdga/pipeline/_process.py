@@ -244,6 +244,17 @@ def _clean(stamp_ns: np.ndarray, ok: np.ndarray) -> bool:
     return bool(ok.all()) and stamp_ns.size >= 2 and bool(np.all(np.diff(stamp_ns) > 0))
 
 
+def _usable_order(stamp_ns: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
+    """Rows to keep of a series that is not clean, in stamp order: the ``ok`` rows sorted
+    (stably) by stamp, the later of repeated stamps dropped (interpolation needs strictly
+    increasing stamps); and how many repeated stamps were dropped. In memory: only a
+    recording whose stamps need it pays for it."""
+    idx = np.flatnonzero(ok)[np.argsort(stamp_ns[ok], kind="stable")]
+    ts = stamp_ns[idx]
+    keep = np.concatenate([[True], np.diff(ts) > 0]) if ts.size else np.zeros(0, bool)
+    return idx[keep], int((~keep).sum())
+
+
 def _gaps(stamp_ns: np.ndarray, factor: float) -> dict[str, Any]:
     """Rate and gaps of a stream from its stamps."""
     if stamp_ns.size < 2:
@@ -286,6 +297,9 @@ class _Run:
         self.imu_stats: dict | None = None  # rates and gaps of the streams (summary.json)
         self.fsr_stats: dict | None = None
         self.frame_stats: dict | None = None
+        self.gait_stage = None  # GaitStage, from the gait prelude on
+        self.frame_errors = None  # FrameErrors, from the segments on
+        self.figures: list[str] = []
         self.shift_ns = round(mount.timeshift_cam_imu_s * NS_PER_S) if mount else 0
 
     def skip(self, what: str) -> None:
@@ -310,7 +324,7 @@ class _Run:
             self.timing["total"] = time.perf_counter() - t_start
             return self._write_summary()
         finally:
-            if getattr(self, "gait_stage", None) is not None:
+            if self.gait_stage is not None:
                 self.gait_stage.close()  # gait.csv, when the run failed before its end
             for store in self._stores:
                 store.close()
@@ -406,13 +420,8 @@ class _Run:
             # Already clean (the usual case): the pass's columns are used as they are.
             self.summary["imu_duplicate_stamps"] = 0
             return buf
-        # Interpolation needs strictly increasing stamps: sort, drop repeated stamps (in
-        # memory: only a recording whose stamps need it pays for it).
-        idx = np.flatnonzero(ok)[np.argsort(t[ok], kind="stable")]
-        ts = t[idx]
-        keep = np.concatenate([[True], np.diff(ts) > 0]) if ts.size else np.zeros(0, bool)
-        self.summary["imu_duplicate_stamps"] = int((~keep).sum())
-        idx = idx[keep]
+        idx, n_dup = _usable_order(t, ok)
+        self.summary["imu_duplicate_stamps"] = n_dup
         if idx.size < 2:
             self.skip("IMU: fewer than 2 usable samples")
             return None
@@ -441,14 +450,12 @@ class _Run:
             # Already clean (the usual case): the pass's columns are used as they are.
             stats["nonfinite"] = 0
             return buf
-        idx = np.flatnonzero(ok)[np.argsort(t[ok], kind="stable")]
-        ts = t[idx]
-        keep = np.concatenate([[True], np.diff(ts) > 0]) if ts.size else np.zeros(0, bool)
-        if keep.sum() < 2:
+        idx, _ = _usable_order(t, ok)
+        if idx.size < 2:
             self.skip("FSR: fewer than 2 usable samples")
             return None
         stats["nonfinite"] = int((~ok).sum())
-        return self._reordered(buf, "fsr_clean", idx[keep])
+        return self._reordered(buf, "fsr_clean", idx)
 
     # -- visualisation -------------------------------------------------------------------
 
@@ -705,9 +712,11 @@ class _Run:
     def _whole_walk(self) -> None:
         """Tilt correction, ground.csv, truth, gait, gait.csv and the series to Rerun, one
         segment at a time (one segment, the whole walk, up to ``pipeline.segment_s``)."""
+        from vdga.pipeline._metrics import FrameErrors
         from vdga.pipeline._segments import SegmentData
 
         segs, ranges = self.segments, self.ranges
+        self.frame_errors = FrameErrors(self)
         self._tilt_begin()
         table = CsvTable(self.work / "ground.csv", GROUND_COLUMNS) if self.has_depth else None
         try:
@@ -981,11 +990,7 @@ class _Run:
 
     def _segment_metrics(self, data) -> None:
         """Per-frame errors of one segment's own frames against the truth (when present)."""
-        from vdga.pipeline._metrics import FrameErrors
-
         t0 = time.perf_counter()
-        if not hasattr(self, "frame_errors"):
-            self.frame_errors = FrameErrors(self)
         self.frame_errors.add(data)
         self._tick("metrics", t0)
 
@@ -1104,7 +1109,7 @@ class _Run:
                 "T_cam_imu": self.mount.T_cam_imu.tolist(),
             },
             "tilt_correction": self.summary.get("tilt_correction"),
-            "figures": sorted(getattr(self, "figures", [])),
+            "figures": sorted(self.figures),
             "skipped": self.skipped,
             "notes": self.notes,
             "timing_s": timing,
