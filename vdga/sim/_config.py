@@ -110,6 +110,16 @@ class GaitConfig:
         Also render the other (left) leg's shoe and shank, half a cycle out of phase.
     stride_jitter : float
         Relative random variation of the template amplitude from stride to stride.
+    shank_amplitude_scale : float
+        This person's sagittal shank excursion relative to the template (1 = the template;
+        the heel-strike angle stays ``heel_strike_shank_deg``, the swing peak and the
+        toe-off angle scale).
+    shank_phase_warp : float
+        Second-harmonic timing warp of the template within the cycle (0 = none): moves
+        the mid-stance and mid-swing events earlier (+) or later (-) without moving heel
+        strike or toe-off. The template's toe-off (60 %) is also moved to
+        ``toe_off_phase`` by a first-harmonic warp, so a longer stance keeps the shank's
+        toe-off trough at toe-off.
     turn_radius_m : float
         Radius of the path's corners (hallway turns).
     turn_stride_reduction : float
@@ -140,6 +150,8 @@ class GaitConfig:
     impact_freq_hz: float = 20.0
     impact_decay_s: float = 0.012
     stride_jitter: float = 0.04
+    shank_amplitude_scale: float = 1.0
+    shank_phase_warp: float = 0.0
     shank_length_m: float = 0.42
     other_leg: bool = True
     turn_radius_m: float = 1.0
@@ -168,6 +180,12 @@ class MountSimConfig:
     timeshift_cam_imu_s : float
         Kalibr's offset: an instant stamped ``t_cam`` by the camera is ``t_cam + timeshift``
         on the IMU clock (34.9 ms).
+    donning_rpy_deg : tuple of 3 floats
+        How this donning wears the unit, degrees: roll (about the shank's forward x), pitch
+        (about its left y) and yaw (about its long axis z, which also moves the unit around
+        the shank) of the whole unit relative to its nominal pose on the shank,
+        ``R_K_unit = Rz(yaw) Ry(pitch) Rx(roll)``. The camera-IMU transform ``T_cam_imu``
+        (``q_cs_xyzw``, ``p_cam_imu_m``) is a property of the unit and does not change.
     """
 
     camera_height_m: float = 0.28
@@ -176,6 +194,7 @@ class MountSimConfig:
     q_cs_xyzw: tuple[float, float, float, float] = (-0.0123, 0.9997, 0.0213, 0.0016)
     p_cam_imu_m: tuple[float, float, float] = (0.0, 0.03, -0.02)
     timeshift_cam_imu_s: float = 0.0349
+    donning_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -286,6 +305,11 @@ class ImuSimConfig:
         random draw still happens, so other streams of a seed are unchanged).
     accel_gain : tuple of 3 floats
         Per-axis gain (scale factor) of the accelerometer, 1 = ideal.
+    gyro_bias_drift_rad_s : float
+        RMS per axis of a slow drift of the gyro bias around its turn-on value (0 = a
+        constant bias; thermal drift of a MEMS gyro).
+    gyro_bias_drift_timescale_s : float
+        Typical period of that drift.
     """
 
     rate_hz: float = 100.0
@@ -298,6 +322,8 @@ class ImuSimConfig:
     inclination_bias_timescale_s: float = 40.0
     accel_bias_m_s2: tuple[float, float, float] | None = None
     accel_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    gyro_bias_drift_rad_s: float = 0.0
+    gyro_bias_drift_timescale_s: float = 60.0
 
     def __post_init__(self) -> None:
         for name in ("accel_bias_m_s2", "accel_gain"):
@@ -326,6 +352,9 @@ class FsrSimConfig:
         Voltage under body weight (~3.2 V) and its stride-to-stride variation.
     rise_time_s : float
         Time constant of the rise after heel strike (above 2.1 V within a few ms).
+    plateau_droop : float
+        Fraction by which the loaded voltage sags linearly from heel contact to heel lift
+        (weight moving forward off a sensor placed at the back of the heel; 0 = flat).
     heel_lift_phase : tuple of float
         The voltage falls to 0 V at a phase drawn uniformly from this range (heel lifts).
     fall_time_s : float
@@ -346,6 +375,7 @@ class FsrSimConfig:
     loaded_v: float = 3.2
     loaded_sd_v: float = 0.04
     rise_time_s: float = 0.002
+    plateau_droop: float = 0.0
     heel_lift_phase: tuple[float, float] = (0.40, 0.45)
     fall_time_s: float = 0.03
     swing_contact_phase: float = 0.80
@@ -478,6 +508,34 @@ class WalkConfig:
             raise ConfigError("depth ranges must satisfy 0 < min_range_m < max_range_m")
         if self.depth.encoding not in ("16UC1", "32FC1"):
             raise ConfigError(f"depth.encoding must be 16UC1 or 32FC1, got {self.depth.encoding!r}")
+        if abs(g.shank_phase_warp) >= 0.5:
+            raise ConfigError(
+                f"gait.shank_phase_warp must be within +-0.5, got {g.shank_phase_warp}"
+            )
+        if not (0.3 <= g.shank_amplitude_scale <= 2.0):
+            raise ConfigError(
+                f"gait.shank_amplitude_scale must be within 0.3-2.0, got {g.shank_amplitude_scale}"
+            )
+        from vdga.sim._template import warp_coefficients
+
+        c1, c2 = warp_coefficients(g.toe_off_phase, g.shank_phase_warp)
+        if abs(c1) + abs(c2) >= 0.95:
+            # The warp u + c1 sin(2 pi u)/2 pi + c2 sin(4 pi u)/4 pi must stay monotone.
+            raise ConfigError(
+                f"gait.toe_off_phase {g.toe_off_phase} with shank_phase_warp "
+                f"{g.shank_phase_warp} folds the template's timing over (|c1| + |c2| = "
+                f"{abs(c1) + abs(c2):.2f} >= 0.95); keep toe-off within ~0.5-0.7"
+            )
+        if not all(math.isfinite(x) and abs(x) <= 45.0 for x in self.mount.donning_rpy_deg):
+            raise ConfigError(
+                f"mount.donning_rpy_deg must be 3 angles within +-45 deg, got {self.mount.donning_rpy_deg}"
+            )
+        if not (0.0 <= self.fsr.plateau_droop < 1.0):
+            raise ConfigError(
+                f"fsr.plateau_droop must be within [0, 1), got {self.fsr.plateau_droop}"
+            )
+        if self.fsr.rise_time_s <= 0:
+            raise ConfigError(f"fsr.rise_time_s must be positive, got {self.fsr.rise_time_s}")
         lo, hi = self.fsr.heel_lift_phase
         if not (g.foot_flat_phase < lo <= hi < g.toe_off_phase):
             raise ConfigError("fsr.heel_lift_phase must lie inside stance after foot flat")

@@ -32,7 +32,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from vdga.sim._config import GaitConfig
-from vdga.sim._template import shank_template
+from vdga.sim._template import TEMPLATE_TOE_OFF_PHASE, shank_template, warp_coefficients
 from vdga.sim._terrain import Terrain
 
 __all__ = ["ShankState", "WalkKinematics"]
@@ -102,6 +102,12 @@ class WalkKinematics:
         self.terrain = terrain
         self.template = shank_template()
         g = gait
+        # This person's timing: the template's toe-off moved to theirs (identity at 0.60).
+        self._warp = (
+            (0.0, 0.0)
+            if g.toe_off_phase == TEMPLATE_TOE_OFF_PHASE and g.shank_phase_warp == 0.0
+            else warp_coefficients(g.toe_off_phase, g.shank_phase_warp)
+        )
         # Cadence process: unit-variance sum of slow sinusoids.
         n = 6
         self._nu = rng.uniform(0.3, 1.7, n) / g.cadence_timescale_s
@@ -371,6 +377,11 @@ class WalkKinematics:
         return self._impact_norm * (tau / td) ** 2 * np.exp(-tau / td) * np.sin(w * tau)
 
     # -- orientation templates ------------------------------------------------------------------
+    def _shank_curve(self, u: np.ndarray) -> np.ndarray:
+        """This person's sagittal curve from heel strike (rad): the template scaled and
+        timing-warped (the template itself for the default gait)."""
+        return self.template.warped_angle(u, self.gait.shank_amplitude_scale, self._warp)
+
     def _jitter(self, Phi: np.ndarray) -> np.ndarray:
         return self._jamp * np.sum(
             np.cos(2 * np.pi * np.multiply.outer(Phi, self._jnu) + self._jph), axis=-1
@@ -380,9 +391,9 @@ class WalkKinematics:
         self, t: np.ndarray, Phi: np.ndarray, k_idx: np.ndarray, u: np.ndarray, swing: np.ndarray
     ):
         g = self.gait
-        theta = np.radians(g.heel_strike_shank_deg) + (
-            1.0 + self._jitter(Phi)
-        ) * self.template.angle(u)
+        theta = np.radians(g.heel_strike_shank_deg) + (1.0 + self._jitter(Phi)) * self._shank_curve(
+            u
+        )
         # Yaw and ground slope: those of the stance foot, blended over the swing.
         w = np.zeros_like(u)
         w[swing] = _smoothstep((u[swing] - g.toe_off_phase) / (1.0 - g.toe_off_phase))
@@ -448,7 +459,7 @@ class WalkKinematics:
             jit_to = self._jitter(k_abs[swing] + g.toe_off_phase)
             th_to = (
                 np.radians(g.heel_strike_shank_deg)
-                + (1.0 + jit_to) * self.template.angle(np.array([g.toe_off_phase]))[0]
+                + (1.0 + jit_to) * self._shank_curve(np.array([g.toe_off_phase]))[0]
             )
             ank_to, ank_hs = b_to - th_to, b_hs - np.radians(g.heel_strike_shank_deg)
             # Quick dorsiflexion after toe-off (toe clearance), then to the heel-strike angle.

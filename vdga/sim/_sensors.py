@@ -14,6 +14,7 @@ __all__ = [
     "ImuModel",
     "R_shank_cam",
     "mount_calibration",
+    "p_shank_cam",
     "specific_force",
 ]
 
@@ -45,7 +46,29 @@ def R_shank_cam(mount: MountSimConfig) -> Rotation:
     z_c = np.array([np.cos(p), 0.0, -np.sin(p)])
     x_c = np.array([0.0, -1.0, 0.0])
     y_c = np.cross(z_c, x_c)
-    return Rotation.from_matrix(np.column_stack([x_c, y_c, z_c]))
+    R = Rotation.from_matrix(np.column_stack([x_c, y_c, z_c]))
+    if any(mount.donning_rpy_deg):
+        # The whole unit is worn rotated (camera and IMU together: T_cam_imu is unchanged).
+        R = R_donning(mount) * R
+    return R
+
+
+def R_donning(mount: MountSimConfig) -> Rotation:
+    """Rotation of this donning's unit relative to its nominal pose, in the shank frame K:
+    ``Rz(yaw) Ry(pitch) Rx(roll)`` of ``mount.donning_rpy_deg`` (roll, pitch, yaw)."""
+    r, p, y = mount.donning_rpy_deg
+    return Rotation.from_euler("ZYX", [y, p, r], degrees=True)
+
+
+def p_shank_cam(mount: MountSimConfig) -> np.ndarray:
+    """Camera optical centre in the shank frame K (3,), metres: ``camera_height_m`` up the
+    shank, ``camera_forward_m`` in front of its axis, turned about the axis by the donning's
+    yaw (a strap rotated on the leg moves the unit around the shank)."""
+    r = np.array([mount.camera_forward_m, 0.0, mount.camera_height_m])
+    yaw = mount.donning_rpy_deg[2]
+    if yaw:
+        r = Rotation.from_euler("z", yaw, degrees=True).apply(r)
+    return r
 
 
 def specific_force(R_w_s: Rotation, accel_w: np.ndarray) -> np.ndarray:
@@ -93,6 +116,20 @@ class ImuModel:
         self._rng_gyro, self._rng_accel, self._rng_quat = (
             np.random.default_rng(int(s)) for s in seeds
         )
+        # Drawn last and only when enabled: a default config's values stay bit-identical.
+        self._drift = (
+            _slow_process(rng, 3, c.gyro_bias_drift_timescale_s)
+            if c.gyro_bias_drift_rad_s > 0
+            else None
+        )
+
+    def gyro_bias_at(self, t_s: np.ndarray) -> np.ndarray:
+        """The gyro bias (N, 3), rad/s, frame S, at times t (N,): turn-on bias plus drift."""
+        t = np.asarray(t_s, dtype=float)
+        b = np.broadcast_to(self.gyro_bias, (len(t), 3))
+        if self._drift is None:
+            return b
+        return b + self.config.gyro_bias_drift_rad_s * _eval_slow(self._drift, t)
 
     def tilt_bias(self, t_s: np.ndarray) -> Rotation:
         """The orientation's inclination bias (a world-frame rotation) at times t (N,)."""
@@ -128,10 +165,9 @@ class ImuModel:
         c = self.config
         n = len(t_s)
         R_s_w = R_w_s.inv()
+        bias = self.gyro_bias if self._drift is None else self.gyro_bias_at(t_s)
         gyro = (
-            R_s_w.apply(omega_w)
-            + self.gyro_bias
-            + self._rng_gyro.normal(0.0, c.gyro_noise_sd_rad_s, (n, 3))
+            R_s_w.apply(omega_w) + bias + self._rng_gyro.normal(0.0, c.gyro_noise_sd_rad_s, (n, 3))
         )
         accel = (
             self.accel_gain * specific_force(R_w_s, accel_w)
@@ -149,7 +185,7 @@ class FsrModel:
     """Heel FSR divider voltage over the gait cycle (dissertation Fig. 26).
 
     0 V unloaded; at heel strike a first-order rise (time constant ``rise_time_s``) to the
-    stride's loaded level (~3.2 V); to 0 V as the heel lifts (phase 0.40-0.45); in swing the
+    stride's loaded level (~3.2 V), optionally sagging by ``plateau_droop``; to 0 V as the heel lifts (phase 0.40-0.45); in swing the
     heel touches the FSR again at a low preload; 12-bit ADC quantisation.
     """
 
@@ -185,6 +221,9 @@ class FsrModel:
         loaded = pre_prev + (self.loaded_v[k] - pre_prev) * rise
         # Heel lift: smooth fall to zero over fall_time_s starting at the stride's lift phase.
         lift_t = self.lift_phase[k] * period
+        if c.plateau_droop > 0:
+            # Weight moves forward off the sensor through stance: a linear sag to lift.
+            loaded = loaded * (1.0 - c.plateau_droop * np.clip(tau / lift_t, 0.0, 1.0))
         fall = 1.0 - np.clip((tau - lift_t) / c.fall_time_s, 0.0, 1.0)
         fall = fall * fall * (3 - 2 * fall)
         v = loaded * fall

@@ -22,6 +22,7 @@ __all__ = [
     "ShankTemplate",
     "cycle_profile",
     "shank_template",
+    "warp_coefficients",
 ]
 
 #: Gyro axis of largest variance (swing positive), mean in ten 10 % bins from heel strike, rad/s.
@@ -58,6 +59,24 @@ def _basis(phase: np.ndarray, order: int) -> np.ndarray:
     raise ValueError(order)
 
 
+#: Phase of the template's toe-off (the stance fraction of the data it was fitted to).
+TEMPLATE_TOE_OFF_PHASE = 0.60
+
+
+def warp_coefficients(toe_off_phase: float, c2: float = 0.0) -> tuple[float, float]:
+    """Coefficients (c1, c2) of the timing warp ``w(u) = u + c1 sin(2 pi u) / 2 pi +
+    c2 sin(4 pi u) / 4 pi`` that maps a person's toe-off phase onto the template's.
+
+    ``w(0) = 0``, ``w(1) = 1`` and ``w'`` is periodic, so the warped template stays smooth
+    across heel strike; it is monotone while ``|c1| + |c2| < 1``. ``w(toe_off_phase)`` equals
+    :data:`TEMPLATE_TOE_OFF_PHASE`: a longer stance moves the shank's toe-off trough with it.
+    """
+    s = float(toe_off_phase)
+    rest = TEMPLATE_TOE_OFF_PHASE - s - c2 * np.sin(4 * np.pi * s) / (4 * np.pi)
+    c1 = rest * 2 * np.pi / np.sin(2 * np.pi * s)
+    return float(c1), float(c2)
+
+
 class ShankTemplate:
     """Sagittal shank angle over the cycle, relative to its value at heel strike (radians).
 
@@ -71,6 +90,22 @@ class ShankTemplate:
 
     def angle(self, phase: np.ndarray) -> np.ndarray:
         return _basis(phase, 0) @ self.coef - self._offset
+
+    def warped_angle(
+        self, phase: np.ndarray, scale: float = 1.0, warp: tuple[float, float] = (0.0, 0.0)
+    ) -> np.ndarray:
+        """A person's curve: the template at the warped phase (:func:`warp_coefficients`),
+        its excursion from heel strike scaled by ``scale``. Identity for the defaults."""
+        c1, c2 = warp
+        u = np.asarray(phase, dtype=float)
+        if c1 != 0.0 or c2 != 0.0:
+            u = (
+                u
+                + c1 * np.sin(2 * np.pi * u) / (2 * np.pi)
+                + c2 * np.sin(4 * np.pi * u) / (4 * np.pi)
+            )
+        a = self.angle(u)
+        return a if scale == 1.0 else scale * a
 
     def rate(self, phase: np.ndarray) -> np.ndarray:
         return _basis(phase, 1) @ self.coef

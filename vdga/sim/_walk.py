@@ -20,10 +20,18 @@ from vdga.geometry import MountCalibration, PinholeCamera
 from vdga.sim._config import WalkConfig
 from vdga.sim._depth import DepthRenderer
 from vdga.sim._gait import WalkKinematics
-from vdga.sim._sensors import FsrModel, ImuModel, R_shank_cam, mount_calibration
+from vdga.sim._sensors import FsrModel, ImuModel, R_shank_cam, mount_calibration, p_shank_cam
 from vdga.sim._terrain import Terrain, box_mesh, make_terrain
 
-__all__ = ["SimWalkResult", "SimWindow", "WalkSimulator", "mount_path_for", "simulate_walk"]
+__all__ = [
+    "SimImuWalk",
+    "SimWalkResult",
+    "SimWindow",
+    "WalkSimulator",
+    "mount_path_for",
+    "simulate_imu_walk",
+    "simulate_walk",
+]
 
 _H = 5e-4  # central-difference step for the IMU's derivatives of the exact trajectory, s
 
@@ -167,7 +175,7 @@ class WalkSimulator:
         self._renderer: DepthRenderer | None = None
         m = config.mount
         self._R_k_c = R_shank_cam(m)
-        self._r_k_c = np.array([m.camera_forward_m, 0.0, m.camera_height_m])
+        self._r_k_c = p_shank_cam(m)
         self._R_c_s = self.mount.R_cam_imu
         self._p_c_s = self.mount.p_cam_imu_m
 
@@ -295,6 +303,71 @@ class WalkSimulator:
         return bool(ok.mean() >= d.visible_min_fraction)
 
 
+@dataclass(frozen=True)
+class SimImuWalk:
+    """A whole walk's IMU, FSR and truth in memory (:func:`simulate_imu_walk`; no depth).
+
+    Attributes
+    ----------
+    config : WalkConfig
+        The configuration used.
+    mount : MountCalibration
+        The true camera-IMU mount (what ``simulate_walk`` writes as ``<stem>.mount.yaml``).
+    t_s : ndarray, shape (N,)
+        IMU sample times, seconds from the start (IMU clock).
+    imu_stamp_ns : ndarray, shape (N,)
+        The same as stamps (what a recording carries).
+    quat_xyzw, gyro_rad_s, accel_m_s2 : ndarray, shapes (N, 4), (N, 3), (N, 3)
+        IMU measurements (R_WS, frame S).
+    voltage_v : ndarray, shape (N,)
+        Heel FSR voltage.
+    T_world_imu : ndarray, shape (N, 4, 4)
+        True IMU pose.
+    gait_phase : ndarray, shape (N,)
+        True gait phase in [0, 1).
+    heel_strike_s : ndarray, shape (M,)
+        True heel-strike instants, seconds from the start.
+    """
+
+    config: WalkConfig
+    mount: MountCalibration
+    t_s: np.ndarray
+    imu_stamp_ns: np.ndarray
+    quat_xyzw: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    voltage_v: np.ndarray
+    T_world_imu: np.ndarray
+    gait_phase: np.ndarray
+    heel_strike_s: np.ndarray
+
+
+def simulate_imu_walk(config: WalkConfig = WalkConfig()) -> SimImuWalk:  # noqa: B008 (frozen)
+    """Simulate a walk's IMU, FSR and truth only, in memory (no depth rendering: a 60 s walk
+    in about a second). The values are identical to those :func:`simulate_walk` writes for
+    the same config."""
+    sim = WalkSimulator(config)
+    wins = list(sim.windows(render=False))
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(w, name) for w in wins])
+
+    stamps = cat("imu_stamp_ns")
+    return SimImuWalk(
+        config=config,
+        mount=sim.mount,
+        t_s=(stamps - config.start_time_ns) / 1e9,
+        imu_stamp_ns=stamps,
+        quat_xyzw=cat("quat_xyzw"),
+        gyro_rad_s=cat("gyro_rad_s"),
+        accel_m_s2=cat("accel_m_s2"),
+        voltage_v=cat("voltage_v"),
+        T_world_imu=cat("T_world_imu"),
+        gait_phase=cat("gait_phase"),
+        heel_strike_s=(cat("heel_strike_ns") - config.start_time_ns) / 1e9,
+    )
+
+
 def _write_window(w, win: SimWindow, camera: PinholeCamera, encoding: str, intensity: bool) -> None:
     """Write one window in non-decreasing stamp order across all topics."""
     ev_t = np.concatenate([win.cam_stamp_ns, win.imu_stamp_ns, win.heel_strike_ns])
@@ -348,6 +421,7 @@ def simulate_walk(
     progress: Callable[[int, int], None] | None = None,
     *,
     storage: str = "sqlite3",
+    render_depth: bool = True,
 ) -> SimWalkResult:
     """Simulate a walk and write it as a recording with ground truth, plus its mount file.
 
@@ -361,6 +435,10 @@ def simulate_walk(
         Called as ``progress(done_windows, total_windows)`` after each window.
     storage : {"sqlite3", "mcap"}
         Storage of a ROS2 folder.
+    render_depth : bool
+        Ray-cast and write ``/depth`` and ``/intensity`` (the slow part). False writes the
+        IMU, FSR, ``/cam_info`` and every truth topic only (the same values): the fast input
+        of IMU-only gait evaluations.
 
     Returns
     -------
@@ -378,7 +456,7 @@ def simulate_walk(
     total = sim.n_windows()
     n_depth = n_imu = n_hs = 0
     with RecordingWriter(path, storage=storage) as w:
-        for k, win in enumerate(sim.windows(render=True)):
+        for k, win in enumerate(sim.windows(render=render_depth)):
             _write_window(w, win, sim.camera, config.depth.encoding, config.depth.write_intensity)
             n_depth += len(win.cam_stamp_ns)
             n_imu += len(win.imu_stamp_ns)
