@@ -45,6 +45,33 @@ def register(app: typer.Typer) -> None:
             help="Fix the accelerometer bias, m/s^2, frame S (default: drawn from the seed); "
             "the same value as a `vdga simulate static` recording makes them one device.",
         ),
+        subject: int | None = typer.Option(
+            None,
+            "--subject",
+            min=0,
+            help="Simulate person N of the simulated population (their gait, shank, how "
+            "they wear the unit, their IMU, FSR and depth noise; docs/sim.md).",
+        ),
+        population_seed: int | None = typer.Option(
+            None, "--population-seed", min=0, help="Which population (with --subject; default 0)."
+        ),
+        donning: int | None = typer.Option(
+            None,
+            "--donning",
+            min=0,
+            help="The K-th time the person puts the unit on (with --subject; default 0): "
+            "+-10 deg roll/pitch/yaw on the shank; the written mount (T_cam_imu) is unchanged.",
+        ),
+        group: str | None = typer.Option(
+            None,
+            "--group",
+            help="young | elderly: force the person's group (with --subject; default: drawn).",
+        ),
+        no_depth: bool = typer.Option(
+            False,
+            "--no-depth",
+            help="Skip rendering /depth and /intensity (IMU, FSR, /cam_info and truth only: fast).",
+        ),
         config: Path | None = typer.Option(  # noqa: B008
             None, "--config", help="YAML file of WalkConfig fields (options above override it)."
         ),
@@ -64,11 +91,46 @@ def register(app: typer.Typer) -> None:
         recording as <stem>.mount.yaml (Kalibr camchain-imucam). Deterministic by seed.
 
         Example: vdga simulate walk -o walk.bag --terrain ramp:6 --duration 30 --seed 2
+
+        Example (person 7 of population 0, second donning, no depth):
+        vdga simulate walk -o p7.bag --subject 7 --donning 1 --no-depth
         """
+        from vdga._errors import InputError
         from vdga.cli._paths import check_output
-        from vdga.sim import WalkConfig, simulate_walk
+        from vdga.sim import WalkConfig, draw_subject, simulate_walk, subject_walk_config
 
         cfg = WalkConfig.from_yaml(config) if config is not None else WalkConfig()
+        person = None
+        if subject is None:
+            given = [
+                name
+                for name, v in (
+                    ("--population-seed", population_seed),
+                    ("--donning", donning),
+                    ("--group", group),
+                )
+                if v is not None
+            ]
+            if given:
+                raise InputError(f"{', '.join(given)} need(s) --subject N (a simulated person)")
+        else:
+            if group is not None and group not in ("young", "elderly"):
+                raise InputError(f"--group must be young or elderly, got {group!r}")
+            person = draw_subject(subject, population_seed=population_seed or 0, group=group)
+            walk_terrain = terrain if terrain is not None else cfg.terrain
+            walk_duration = duration if duration is not None else cfg.duration_s
+            if terrain == "hallway" and duration is None:
+                walk_duration = None
+            # The person replaces the gait, mount, IMU, FSR and depth fields of the base
+            # config; --seed (else one derived from the person and donning) seeds the walk.
+            cfg = subject_walk_config(
+                person,
+                donning=donning or 0,
+                duration_s=walk_duration,
+                terrain=walk_terrain,
+                seed=seed,
+                base=cfg,
+            )
         top: dict = {}
         if terrain is not None:
             top["terrain"] = terrain
@@ -105,7 +167,7 @@ def register(app: typer.Typer) -> None:
                 sys.stderr.write(f"\rsimulating [{bar:<30}] {done}/{total} windows")
                 sys.stderr.flush()
 
-        res = simulate_walk(out, cfg, progress=progress)
+        res = simulate_walk(out, cfg, progress=progress, render_depth=not no_depth)
         if show:
             sys.stderr.write("\r\033[K")
         info = {
@@ -119,10 +181,24 @@ def register(app: typer.Typer) -> None:
             "heel_strikes": res.n_heel_strikes,
             "timeshift_cam_imu_s": res.mount.timeshift_cam_imu_s,
         }
+        if person is not None:
+            info.update(
+                subject=person.subject,
+                population_seed=person.population_seed,
+                group=person.group,
+                donning=donning or 0,
+                donning_rpy_deg=list(cfg.mount.donning_rpy_deg),
+            )
         if json_out:
             typer.echo(json.dumps(info))
         else:
+            who = (
+                ""
+                if person is None
+                else f"person {person.subject} ({person.group}, population "
+                f"{person.population_seed}, donning {donning or 0}): "
+            )
             typer.echo(
-                f"wrote {res.path} ({res.duration_s:.1f} s, {res.n_depth} depth frames, "
+                f"wrote {who}{res.path} ({res.duration_s:.1f} s, {res.n_depth} depth frames, "
                 f"{res.n_imu} IMU samples, {res.n_heel_strikes} heel strikes) and {res.mount_path}"
             )

@@ -398,7 +398,9 @@ def _write_window(w, win: SimWindow, camera: PinholeCamera, encoding: str, inten
                     w.write_intensity(t, win.intensity[i])
             w.write_truth_camera_pose(t, win.T_world_cam[i])
             w.write_truth_ground_plane(t, win.ground_plane[i])
-            w.write_truth_ground_visible(t, bool(win.ground_visible[i]))
+            if rendered:
+                # Visibility is a property of the rendered frame; unknown without one.
+                w.write_truth_ground_visible(t, bool(win.ground_visible[i]))
         elif kind[e] == 1:
             w.write_imu(t, win.quat_xyzw[i], win.gyro_rad_s[i], win.accel_m_s2[i])
             w.write_heel_pressure(t, float(win.voltage_v[i]))
@@ -458,7 +460,7 @@ def simulate_walk(
     with RecordingWriter(path, storage=storage) as w:
         for k, win in enumerate(sim.windows(render=render_depth)):
             _write_window(w, win, sim.camera, config.depth.encoding, config.depth.write_intensity)
-            n_depth += len(win.cam_stamp_ns)
+            n_depth += len(win.depth_m)  # 0 without rendering (cam_info and truth only)
             n_imu += len(win.imu_stamp_ns)
             n_hs += len(win.heel_strike_ns)
             if progress is not None:
