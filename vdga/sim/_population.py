@@ -10,9 +10,11 @@ the mean walk: nothing here changes the simulator's defaults.
 Ranges (:func:`population_ranges`) follow published inter-subject variation of normal and
 elderly walking: sagittal shank/knee angles vary between people by SDs of 3-5 deg
 (Winter 1991, *The Biomechanics and Motor Control of Human Gait*; Kadaba et al. 1990,
-*J Orthop Res* 8:383), stride frequency 0.8-1.0 cycles/s for young adults and 0.75-0.9 for
-elderly ones, with shorter strides, a smaller swing excursion and a longer stance
-(Winter et al. 1990, *Phys Ther* 70:340; Kerrigan et al. 1998). Sensor ranges cover what the
+*J Orthop Res* 8:383), stride frequency about 0.8-1.0 cycles/s for young adults and
+0.75-0.9 for elderly ones, with shorter strides, a smaller swing excursion and a longer
+stance (Winter et al. 1990, *Phys Ther* 70:340); the tails of stride frequency and stance
+were widened to cover the real subjects of ``../shared/data/ipol_gait`` (0.72-1.04
+cycles/s, stance 58-67 %; ``tools/sim_realism.py``). Sensor ranges cover what the
 issue measured elsewhere: inclination bias of the fused orientation none to 3.5 deg, FSR rise
 time constants 2-30 ms, loaded voltages down to 2.5 V.
 
@@ -55,14 +57,14 @@ GROUPS: tuple[str, ...] = ("young", "elderly")
 # person takes the same quantile in either group.
 _YOUNG: dict[str, tuple] = {
     # gait: timing and the shank curve
-    "cadence_hz": ("n", 0.90, 0.05, 0.80, 1.00),
-    "cadence_sd_hz": ("u", 0.03, 0.12),
+    "cadence_hz": ("n", 0.91, 0.06, 0.78, 1.05),
+    "cadence_sd_hz": ("u", 0.02, 0.10),
     "cadence_timescale_s": ("u", 6.0, 20.0),
     "stride_length_exponent": ("u", 0.6, 1.2),
     "stride_length_m": ("n", 1.40, 0.09, 1.20, 1.60),
-    "stance_fraction": ("n", 0.600, 0.012, 0.575, 0.625),
+    "stance_fraction": ("n", 0.605, 0.017, 0.570, 0.655),
     "shank_amplitude_scale": ("n", 1.00, 0.08, 0.82, 1.18),
-    "heel_strike_shank_deg": ("n", 20.0, 3.0, 13.0, 27.0),
+    "heel_strike_shank_deg": ("n", 20.0, 4.0, 10.0, 30.0),
     "shank_phase_warp": ("n", 0.0, 0.06, -0.15, 0.15),
     "stride_jitter": ("u", 0.02, 0.07),
     "axial_rotation_deg": ("u", 6.0, 14.0),
@@ -104,12 +106,12 @@ _YOUNG: dict[str, tuple] = {
 }
 _ELDERLY: dict[str, tuple] = {
     **_YOUNG,
-    "cadence_hz": ("n", 0.82, 0.04, 0.75, 0.90),
-    "cadence_sd_hz": ("u", 0.02, 0.08),
+    "cadence_hz": ("n", 0.83, 0.05, 0.70, 0.95),
+    "cadence_sd_hz": ("u", 0.015, 0.07),
     "stride_length_m": ("n", 1.15, 0.09, 0.95, 1.35),
-    "stance_fraction": ("n", 0.630, 0.012, 0.605, 0.660),
+    "stance_fraction": ("n", 0.630, 0.015, 0.600, 0.670),
     "shank_amplitude_scale": ("n", 0.85, 0.07, 0.70, 1.00),
-    "heel_strike_shank_deg": ("n", 17.0, 3.0, 10.0, 24.0),
+    "heel_strike_shank_deg": ("n", 17.0, 4.0, 7.0, 27.0),
     "heel_strike_foot_deg": ("n", 10.0, 3.0, 3.0, 17.0),
     "toe_off_foot_deg": ("n", -45.0, 5.0, -55.0, -35.0),
     "swing_clearance_m": ("u", 0.05, 0.09),
