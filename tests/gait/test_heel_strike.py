@@ -7,6 +7,7 @@ from tests._contract import EstimatorContract
 from tests.gait._synth import fsr_voltage, synth_walk
 from vdga._errors import ConfigError, InputError
 from vdga.gait import HeelStrikeDetector, evaluate_strike_timing
+from vdga.gait._heel_strike import ImuHeelStrikeDetector
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 T0 = 1_700_000_000_000_000_000
@@ -33,11 +34,15 @@ class TestHeelStrikeDetector(EstimatorContract):
     def test_sub_sample_crossing_is_exact_on_linear_rise(self):
         strikes = np.array([1.0031, 2.1077, 3.2549, 4.4012])
         t, v = _ramp_signal(strikes, rise_s=0.05)
-        det = HeelStrikeDetector().detect(t, v)
+        det = HeelStrikeDetector(timing="crossing").detect(t, v)
         expected = strikes + 0.05 * 2.1 / 3.2  # crossing of 2.1 V on a linear 0 -> 3.2 V rise
         got = (det.heel_strikes_ns_ - T0) / 1e9
         np.testing.assert_allclose(got, expected, atol=1e-6)
         assert det.threshold_v_ == 2.1
+        # The default times the onset: the linear rise's line back to 0 V is its start.
+        onset = HeelStrikeDetector().detect(t, v)
+        np.testing.assert_allclose((onset.heel_strikes_ns_ - T0) / 1e9, strikes, atol=1e-6)
+        np.testing.assert_array_equal(onset.crossing_ns_, det.heel_strikes_ns_)
 
     def test_noise_mid_stance_drop_and_swing_recontact(self):
         w = synth_walk(duration_s=40.0, seed=4)
@@ -125,7 +130,9 @@ def test_real_vertical_grf_gatk():
     t_ns = np.rint(data[:, 0] * 1e9).astype(np.int64)
     force_n = data[:, 1]
     # The README's count with a 50 N threshold: 46 strikes, first at 534.624 s, 1.201 s strides.
-    det = HeelStrikeDetector(threshold_v=50.0, hysteresis_v=10.0).detect(t_ns, force_n)
+    det = HeelStrikeDetector(threshold_v=50.0, hysteresis_v=10.0, timing="crossing").detect(
+        t_ns, force_n
+    )
     hs = det.heel_strikes_ns_ / 1e9
     assert hs.size == 46
     np.testing.assert_allclose(hs[:5], [534.624, 535.833, 537.033, 538.203, 539.403], atol=0.011)
@@ -133,7 +140,62 @@ def test_real_vertical_grf_gatk():
     assert stride.mean() == pytest.approx(1.201, abs=0.005)
     assert 1.14 < stride.min() and stride.max() < 1.24
     # "auto" (a share of the loaded level) finds the same strides, a little later on the rise.
-    auto = HeelStrikeDetector(threshold_v="auto").detect(t_ns, force_n)
+    auto = HeelStrikeDetector(threshold_v="auto", timing="crossing").detect(t_ns, force_n)
     assert auto.heel_strikes_ns_.size == 46
     lag_ms = (auto.heel_strikes_ns_ - det.heel_strikes_ns_) / 1e6
     assert np.all((lag_ms > 0) & (lag_ms < 150))
+    # The onset (the default timing) precedes the 50 N crossing by less than a sample or two
+    # (the force leaves 0 N one sample before it passes 50 N).
+    on50 = HeelStrikeDetector(threshold_v=50.0, hysteresis_v=10.0).detect(t_ns, force_n)
+    lead_ms = (det.heel_strikes_ns_ - on50.heel_strikes_ns_) / 1e6
+    assert np.all((lead_ms >= 0) & (lead_ms < 15.0))
+
+
+def _sim_walk(seed, duration_s=20.0, **fsr):
+    from vdga.sim import WalkConfig, WalkSimulator
+    from vdga.sim._config import FsrSimConfig
+
+    cfg = WalkConfig(duration_s=duration_s, seed=seed, fsr=FsrSimConfig(**fsr))
+    ws = list(WalkSimulator(cfg).windows(render=False))
+    return {k: np.concatenate([getattr(w, k) for w in ws])
+            for k in ("imu_stamp_ns", "voltage_v", "heel_strike_ns", "gyro_rad_s", "accel_m_s2")}  # fmt: skip
+
+
+@pytest.mark.parametrize("rise_s", [0.002, 0.03])
+@pytest.mark.parametrize("threshold", [2.1, "auto"])
+def test_onset_timing_against_simulated_truth(rise_s, threshold):
+    """Within 10 ms median of the simulator's true contacts at a 2 ms and a 30 ms FSR rise
+    (the 2.1 V crossing alone lags a 30 ms rise by ~26 ms)."""
+    w = _sim_walk(seed=3, rise_time_s=rise_s)
+    det = HeelStrikeDetector(threshold_v=threshold).detect(w["imu_stamp_ns"], w["voltage_v"])
+    # (A contact in the recording's last 50 ms has no loaded samples after it.)
+    truth = w["heel_strike_ns"][w["heel_strike_ns"] < w["imu_stamp_ns"][-1] - 50_000_000]
+    r = evaluate_strike_timing(det.heel_strikes_ns_, truth)
+    assert r["n_missed"] == 0 and r["n_false"] == 0
+    assert r["median_abs_ms"] < 10.0 and r["p95_abs_ms"] < 15.0
+    cross = evaluate_strike_timing(det.crossing_ns_, truth)
+    if rise_s > 0.01:
+        assert cross["median_abs_ms"] > 20.0  # what the onset removes
+
+
+def test_imu_fallback_against_simulated_truth():
+    """The FSR-less fallback: within its documented bounds (docs/gait.md) of the true
+    contacts, from the accelerometer's impact (< 5 ms median) and the gyro alone (< 20 ms)."""
+    w = _sim_walk(seed=2, duration_s=20.0)
+    t, g, a = w["imu_stamp_ns"], w["gyro_rad_s"], w["accel_m_s2"]
+    det = ImuHeelStrikeDetector().detect(t, g, a)
+    r = evaluate_strike_timing(det.heel_strikes_ns_, w["heel_strike_ns"])
+    assert r["n_missed"] <= 1 and r["n_false"] == 0  # the first contact has no swing before it
+    assert r["median_abs_ms"] < 5.0
+    assert np.all(det.source_ == "impact")
+    gyro = ImuHeelStrikeDetector().detect(t, g)
+    rg = evaluate_strike_timing(gyro.heel_strikes_ns_, w["heel_strike_ns"])
+    assert rg["n_missed"] <= 1 and rg["n_false"] == 0 and rg["median_abs_ms"] < 20.0
+    # Mounted the other way round (the sagittal axis flipped) it finds the same strikes.
+    flip = ImuHeelStrikeDetector().detect(t, -g, a)
+    np.testing.assert_array_equal(flip.heel_strikes_ns_, det.heel_strikes_ns_)
+
+
+def test_imu_fallback_bad_input():
+    with pytest.raises(InputError, match="gyro"):
+        ImuHeelStrikeDetector().detect(np.arange(20), np.zeros((20, 2)))

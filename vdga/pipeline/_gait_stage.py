@@ -171,6 +171,8 @@ class GaitStage:
                     run.skip("phase labels: fewer than 2 heel strikes")
         else:
             run.skip("phase labels and heel strikes: no FSR")
+        if (self.strikes is None or self.strikes.size < 2) and run.imu is not None:
+            self._imu_fallback()
         if run.imu is not None:
             self.rows = "imu"
         elif run.fsr is not None:
@@ -204,6 +206,27 @@ class GaitStage:
 
         self.model = PhaseModels(run, self)
         self._table = CsvTable(run.work / "gait.csv", GAIT_COLUMNS)
+
+    def _imu_fallback(self) -> None:
+        """Heel strikes from the shank IMU when the FSR is missing or gives none (dead, flat):
+        ``vdga.gait.ImuHeelStrikeDetector`` (docs/gait.md), said in the summary and notes."""
+        from vdga.gait._heel_strike import ImuHeelStrikeDetector
+
+        run = self.run
+        imu = run.imu.read(0, run.imu.n, ["t", "gyro", "accel"])
+        try:
+            det = ImuHeelStrikeDetector().detect(imu["t"], imu["gyro"], imu["accel"])
+        except InputError as exc:
+            run.skip(f"heel strikes from the IMU: {exc}")
+            return
+        if det.heel_strikes_ns_.size < 2:
+            return
+        self.strikes = det.heel_strikes_ns_
+        self.summary["heel_strikes"] = int(self.strikes.size)
+        self.summary["heel_strike_source"] = "imu_fallback"
+        run.notes.append(
+            f"heel strikes from the shank IMU (no usable FSR): {self.strikes.size} strikes"
+        )
 
     @property
     def labelling(self) -> bool:
