@@ -15,13 +15,26 @@ TOOLS = Path(__file__).resolve().parents[2] / "tools"
 def test_sim_realism_tool_writes_figure_and_passes(tmp_path):
     out = tmp_path / "fig.png"
     r = subprocess.run(
-        [sys.executable, str(TOOLS / "sim_realism.py"), "--duration", "20", "--out", str(out), "--json"],
+        [sys.executable, str(TOOLS / "sim_realism.py"), "--duration", "20", "--out", str(out), "--json",
+         "--population", "2", "--population-duration", "12"],
         capture_output=True, text=True, check=True, timeout=300,
     )  # fmt: skip
     res = json.loads(r.stdout)
     assert res["pass"] and res["profile_correlation"] >= 0.95
     assert res["dissertation_cadence"]["fsr_lag_ms_max"] < 15.0
     assert out.stat().st_size > 10_000
+    # The population table: the real data read as their READMEs state (gatk: 46 strides of
+    # 1.201 s mean, stance 62 %; ipol trial 1-1: median right stride 1.11 s).
+    pop = res["population"]
+    assert pop["gatk"]["cadence_hz"] == pytest.approx(1 / 1.201, abs=0.01)
+    assert pop["gatk"]["stance_pct"] == pytest.approx(62.0, abs=1.5)
+    assert pop["gatk"]["shank_strides"] == 2
+    trial = {t["trial"]: t for t in pop["ipol_trials"]}
+    assert len(trial) == 20 and trial["1-1"]["cadence_hz"] == pytest.approx(1 / 1.11, abs=0.01)
+    table = pop["table"]
+    assert set(table) >= {"stride frequency (cycles/s)", "stance (% of the stride)"}
+    cols = list(table["stride frequency (cycles/s)"])
+    assert len(cols) == 7 and cols[1].startswith("simulated young (n=2)")
 
 
 def test_bench_sim_tool_reports_ratios():
