@@ -38,6 +38,14 @@ def register(app: typer.Typer) -> None:
         cadence_sd: float | None = typer.Option(
             None, "--cadence-sd", help="SD of the smoothly varying stride frequency (default 0.11)."
         ),
+        stop_every: float | None = typer.Option(
+            None,
+            "--stop-every",
+            help="Stop after every S seconds of walking (stand in mid-stance; default: never).",
+        ),
+        stop_duration: float | None = typer.Option(
+            None, "--stop-duration", help="Seconds each stop stands still (default 2)."
+        ),
         accel_bias: str | None = typer.Option(
             None,
             "--accel-bias",
@@ -94,6 +102,9 @@ def register(app: typer.Typer) -> None:
 
         Example (person 7 of population 0, second donning, no depth):
         vdga simulate walk -o p7.bag --subject 7 --donning 1 --no-depth
+
+        Example (10 s with a 2 s stop after every 3 s of walking):
+        vdga simulate walk -o stops.bag --duration 10 --stop-every 3 --stop-duration 2
         """
         from vdga._errors import InputError
         from vdga.cli._paths import check_output
@@ -145,6 +156,10 @@ def register(app: typer.Typer) -> None:
             gait["cadence_hz"] = cadence_hz
         if cadence_sd is not None:
             gait["cadence_sd_hz"] = cadence_sd
+        if stop_every is not None:
+            gait["stop_every_s"] = stop_every
+        if stop_duration is not None:
+            gait["stop_duration_s"] = stop_duration
         if gait:
             top["gait"] = dataclasses.replace(cfg.gait, **gait)
         if accel_bias is not None:

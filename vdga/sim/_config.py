@@ -124,6 +124,13 @@ class GaitConfig:
         Radius of the path's corners (hallway turns).
     turn_stride_reduction : float
         Strides shorten through turns by ``1 / (1 + c |heading change over the stride|)``.
+    stop_every_s : float
+        Walking time between stops (0 = never stops). Each stop comes to rest in mid-stance
+        (the instrumented foot flat, halfway between foot flat and heel off), stands for
+        ``stop_duration_s`` and walks on; the cadence eases out and in over
+        ``stop_transition_s`` (C2: no acceleration steps). The other leg waits mid-swing.
+    stop_duration_s, stop_transition_s : float
+        How long each stop stands still, and each slowing down / speeding up, seconds.
     foot : FootConfig
         Shoe geometry.
     """
@@ -156,6 +163,9 @@ class GaitConfig:
     other_leg: bool = True
     turn_radius_m: float = 1.0
     turn_stride_reduction: float = 0.3
+    stop_every_s: float = 0.0
+    stop_duration_s: float = 2.0
+    stop_transition_s: float = 0.4
     foot: FootConfig = field(default_factory=FootConfig)
 
 
@@ -508,6 +518,11 @@ class WalkConfig:
             raise ConfigError("depth ranges must satisfy 0 < min_range_m < max_range_m")
         if self.depth.encoding not in ("16UC1", "32FC1"):
             raise ConfigError(f"depth.encoding must be 16UC1 or 32FC1, got {self.depth.encoding!r}")
+        if g.stop_every_s > 0 and (g.stop_every_s < 2.0 or not (0.1 <= g.stop_transition_s <= 1.0)):
+            raise ConfigError(
+                "gait.stop_every_s must be 0 (no stops) or >= 2 s of walking, and "
+                f"gait.stop_transition_s within 0.1-1 s; got {g.stop_every_s}, {g.stop_transition_s}"
+            )
         if abs(g.shank_phase_warp) >= 0.5:
             raise ConfigError(
                 f"gait.shank_phase_warp must be within +-0.5, got {g.shank_phase_warp}"

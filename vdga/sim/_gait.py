@@ -115,6 +115,7 @@ class WalkKinematics:
         self._amp = g.cadence_sd_hz * np.sqrt(2.0 / n)
         self._phi0 = float(rng.uniform(0.0, 1.0))
         self._phi0 -= self._Phi_raw(np.array([0.0]))[0]  # Phi(0) = the drawn initial phase
+        self._stops = self._plan_stops(duration_s)
         # Jitter of the template amplitude, smooth in Phi.
         self._jnu = rng.uniform(0.1, 0.4, 4)
         self._jph = rng.uniform(0.0, 2 * np.pi, 4)
@@ -142,21 +143,95 @@ class WalkKinematics:
             np.sin(np.multiply.outer(t, w) + self._ph) / w, axis=-1
         )
 
-    def phase(self, t: np.ndarray) -> np.ndarray:
-        """Continuous cycle count Phi(t) (heel strikes at integers)."""
-        return self._phi0 + self._Phi_raw(t)
-
-    def cadence(self, t: np.ndarray) -> np.ndarray:
-        """Stride frequency f(t) = dPhi/dt, cycles/s."""
+    def _f_raw(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         w = 2 * np.pi * self._nu
         return self.gait.cadence_hz + self._amp * np.sum(
             np.cos(np.multiply.outer(t, w) + self._ph), axis=-1
         )
 
+    def _plan_stops(self, duration_s: float | None) -> np.ndarray | None:
+        """Real-time starts (S,) of each stop's slowing down; None without stops.
+
+        Stop j comes to rest where the walking phase first reaches mid-stance after
+        ``j * stop_every_s`` of walking; the slowing down covers half its duration of
+        walking time (the quintic ease's mean), so it starts that much earlier.
+        """
+        g = self.gait
+        if g.stop_every_s <= 0:
+            return None
+        end = (duration_s if duration_s is not None else 3600.0) + self._T_AFTER + 1.0
+        dT, D = g.stop_transition_s, g.stop_duration_s
+        u_stand = 0.5 * (g.foot_flat_phase + g.heel_off_phase)
+        tau = np.arange(0.0, end, 0.005)
+        phi = self._phi0 + self._Phi_raw(tau)
+        starts = []
+        j = 1
+        while True:
+            tau_j = j * g.stop_every_s
+            lost = len(starts) * (dT + D)
+            if tau_j + lost > end:
+                break
+            i0 = int(np.searchsorted(tau, tau_j))
+            target = np.floor(phi[i0] - u_stand) + 1.0 + u_stand
+            tau_star = float(np.interp(target, phi, tau))
+            starts.append(tau_star - 0.5 * dT + lost)
+            j += 1
+        return np.array(starts)
+
+    def walking_time(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Walking time tau(t) (N,) (real time less the time spent stopping) and its rate
+        dtau/dt (N,) in [0, 1]; ``(t, 1)`` without stops."""
+        t = np.asarray(t, dtype=float)
+        if self._stops is None:
+            return t, np.ones_like(t)
+        g = self.gait
+        dT, D = g.stop_transition_s, g.stop_duration_s
+        x = (t[..., None] - self._stops) / dT  # (N, S), in transition widths
+        a = np.clip(x, 0.0, 1.0)
+        b = np.clip(x - 1.0 - D / dT, 0.0, 1.0)
+        ease = a**3 * (10 - 15 * a + 6 * a * a)
+        ease_b = b**3 * (10 - 15 * b + 6 * b * b)
+        # Integral of the quintic ease from 0 to x: x^6 - 3 x^5 + 2.5 x^4.
+        int_a = a**6 - 3 * a**5 + 2.5 * a**4
+        int_b = b**6 - 3 * b**5 + 2.5 * b**4
+        hold = np.clip(x - 1.0, 0.0, D / dT)
+        lost = dT * (int_a + hold + b - int_b)
+        rate = 1.0 - np.sum(ease - ease_b, axis=-1)
+        return t - lost.sum(axis=-1), rate
+
+    def phase(self, t: np.ndarray) -> np.ndarray:
+        """Continuous cycle count Phi(t) (heel strikes at integers)."""
+        if self._stops is None:
+            return self._phi0 + self._Phi_raw(t)
+        return self._phi0 + self._Phi_raw(self.walking_time(t)[0])
+
+    def cadence(self, t: np.ndarray) -> np.ndarray:
+        """Stride frequency f(t) = dPhi/dt, cycles/s (0 while stopped)."""
+        if self._stops is None:
+            return self._f_raw(t)
+        tau, rate = self.walking_time(t)
+        return self._f_raw(tau) * rate
+
+    def stopped(self, t: np.ndarray) -> np.ndarray:
+        """Whether the walker stands still at times t (N,), bool (the cadence is zero)."""
+        return self.walking_time(t)[1] <= 0.0
+
     def _time_of_phase(self, phi: np.ndarray) -> np.ndarray:
         """Invert Phi (monotone) on the planning grid, refined by two Newton steps."""
         t = np.interp(phi, self._grid_phi, self._grid_t)
+        if self._stops is not None:
+            # Phi is flat while stopped (never at the phases asked for): refine in walking time.
+            tau = np.interp(t, self._grid_t, self._grid_tau)
+            for _ in range(2):
+                tau = tau - (self._phi0 + self._Phi_raw(tau) - phi) / self._f_raw(tau)
+            g0, g1 = self._grid_tau[0], self._grid_tau[-1]
+            # Beyond the grid (the stride after the end) walking and real time run together.
+            return (
+                np.interp(tau, self._grid_tau, self._grid_t)
+                + np.maximum(tau - g1, 0.0)
+                + np.minimum(tau - g0, 0.0)
+            )
         for _ in range(2):
             t = t - (self.phase(t) - phi) / self.cadence(t)
         return t
@@ -167,11 +242,16 @@ class WalkKinematics:
         t_end_guess = (duration_s if duration_s is not None else 3600.0) + self._T_AFTER
         self._grid_t = np.arange(-self._T_BEFORE - 1.0, t_end_guess + 1.0, 0.01)
         self._grid_phi = self.phase(self._grid_t)
+        if self._stops is not None:
+            self._grid_t = np.arange(-self._T_BEFORE - 1.0, t_end_guess + 1.0, 0.001)
+            self._grid_tau = self.walking_time(self._grid_t)[0]
+            self._grid_phi = self._phi0 + self._Phi_raw(self._grid_tau)
         k0 = int(np.floor(self._grid_phi[0])) + 1
         k1 = int(np.floor(self._grid_phi[-1]))
         ks = np.arange(k0, k1 + 1)
         t_hs = self._time_of_phase(ks.astype(float))
-        f_stride = 1.0 / np.diff(t_hs)
+        # Stride frequency in walking time: a stride with a stop is not a slow one.
+        f_stride = 1.0 / np.diff(t_hs if self._stops is None else self.walking_time(t_hs)[0])
         # Footfalls along the path (arc length s of the heel), one per stride.
         foot = g.foot
         intervals = tr.footfall_intervals(foot.heel_back_m, foot.length_m - foot.heel_back_m)

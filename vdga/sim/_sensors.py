@@ -205,22 +205,26 @@ class FsrModel:
         t_hs: np.ndarray,
         stride: np.ndarray,
         heel_delay_s: np.ndarray | None = None,
+        stride_phase: np.ndarray | None = None,
+        lift_time_s: np.ndarray | None = None,
     ) -> np.ndarray:
         """Noise-free voltage (N,) at times t given the initial contacts ``t_hs``, each
         time's stride index and, per stride, the delay from initial contact to heel contact
-        (forefoot landings; None = heel first)."""
+        (forefoot landings; None = heel first). ``stride_phase`` (N,, the walk's phase within
+        the stride) and ``lift_time_s`` (per stride, contact to heel lift, seconds) replace
+        the time-proportional phase when the walker stops within strides."""
         c = self.config
         t = np.asarray(t_s, dtype=float)
         k = stride
         period = t_hs[k + 1] - t_hs[k]
         tau = t - t_hs[k]
-        u = tau / period
+        u = tau / period if stride_phase is None else stride_phase
         pre_prev = self.preload_v[np.maximum(k - 1, 0)]
         delay = 0.0 if heel_delay_s is None else heel_delay_s[k]
         rise = 1.0 - np.exp(-np.maximum(tau - delay, 0.0) / c.rise_time_s)
         loaded = pre_prev + (self.loaded_v[k] - pre_prev) * rise
         # Heel lift: smooth fall to zero over fall_time_s starting at the stride's lift phase.
-        lift_t = self.lift_phase[k] * period
+        lift_t = self.lift_phase[k] * period if lift_time_s is None else lift_time_s[k]
         if c.plateau_droop > 0:
             # Weight moves forward off the sensor through stance: a linear sag to lift.
             loaded = loaded * (1.0 - c.plateau_droop * np.clip(tau / lift_t, 0.0, 1.0))
@@ -238,10 +242,12 @@ class FsrModel:
         t_hs: np.ndarray,
         stride: np.ndarray,
         heel_delay_s: np.ndarray | None = None,
+        stride_phase: np.ndarray | None = None,
+        lift_time_s: np.ndarray | None = None,
     ) -> np.ndarray:
         """ADC voltage (N,): clean + noise, clipped to [0, vref], quantised to ``adc_bits``."""
         c = self.config
-        v = self.clean_voltage(t_s, t_hs, stride, heel_delay_s)
+        v = self.clean_voltage(t_s, t_hs, stride, heel_delay_s, stride_phase, lift_time_s)
         v = v + self._rng.normal(0.0, c.noise_sd_v, len(t_s))
         levels = 2**c.adc_bits - 1
         return np.rint(np.clip(v, 0.0, c.vref_v) / c.vref_v * levels) * (c.vref_v / levels)

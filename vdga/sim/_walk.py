@@ -160,6 +160,14 @@ class WalkSimulator:
             self.duration_s = 60.0
         self.imu_model = ImuModel(config.imu, r_imu)
         self.fsr_model = FsrModel(config.fsr, len(self.kinematics.t_hs), r_fsr)
+        kin = self.kinematics
+        # Per stride, contact to heel lift in time (used only by walks with stops).
+        self._fsr_lift_time_s = (
+            kin._time_of_phase(kin.k0 + np.arange(len(kin.t_hs)) + self.fsr_model.lift_phase)
+            - kin.t_hs
+            if g.stop_every_s > 0
+            else None
+        )
         f = g.foot
         self.shoe = box_mesh(
             (f.length_m, f.width_m, f.height_m),
@@ -248,9 +256,15 @@ class WalkSimulator:
             t_imu = i / c.imu.rate_hz
             R, p, om, acc = self.imu_truth(t_imu)
             q, gyro, accel = self.imu_model.measure(t_imu, R, om, acc)
-            volts = self.fsr_model.measure(
-                t_imu, kin.t_hs, kin.stride_index(t_imu), kin.heel_contact_delay_s
-            )
+            k = kin.stride_index(t_imu)
+            if c.gait.stop_every_s > 0:
+                # Stops stretch strides in time: the FSR follows the walk's phase instead.
+                volts = self.fsr_model.measure(
+                    t_imu, kin.t_hs, k, kin.heel_contact_delay_s,
+                    kin.phase(t_imu) - (kin.k0 + k), self._fsr_lift_time_s,
+                )  # fmt: skip
+            else:
+                volts = self.fsr_model.measure(t_imu, kin.t_hs, k, kin.heel_contact_delay_s)
             j = np.arange(
                 int(np.ceil(a * c.depth.rate_hz - 1e-9)),
                 min(int(np.ceil(b * c.depth.rate_hz - 1e-9)), n_cam),
