@@ -19,6 +19,24 @@ all IMU samples (the world-normal error of a perfect camera-frame plane). Pooled
 
     .venv/bin/python tools/eval_tilt_bias.py                      # 8 seeds x 4 walks, ~2 min
     .venv/bin/python tools/eval_tilt_bias.py --seeds 3 --terrains level --duration 30
+
+Issue 14 (a tilt correction that never invents a tilt), without any bias file:
+
+- ``--grid``: {unbiased, 3 deg inclination bias} x {10 s level, 60 s hallway (turns)} x
+  accelerometer bias sd {0, 0.05, 0.1 m/s^2}, seeds 1..``--seeds``; variants ``default``
+  (``TiltBiasCorrector()``: applied on evidence, then the 20 s gyro smoother, as ``vdga
+  process``), ``always`` (the fit always applied: the behaviour before issue 14) and ``none``
+  (the raw orientation, ``tilt_correction: none``);
+- ``--population N``: the same variants on N people of ``vdga.sim``'s population (their own
+  inclination bias 0-3.5 deg, accelerometer bias 0-0.15 m/s^2 sd, noise, donning), 10 s
+  level and 60 s hallway walks: the spread over people;
+- ``--process DIR``: end to end, ``vdga process`` on rendered walks (simulated into DIR),
+  ``tilt_correction`` centred (default) and none: the world ground normal of ground.csv
+  against the true plane, on ok frames where the floor is visible.
+
+    .venv/bin/python tools/eval_tilt_bias.py --grid --seeds 3                  # ~3 min
+    .venv/bin/python tools/eval_tilt_bias.py --population 12                   # ~3 min
+    .venv/bin/python tools/eval_tilt_bias.py --process /tmp/vdga_tilt --seeds 2  # ~15 min
 """
 
 from __future__ import annotations
@@ -85,13 +103,181 @@ def chain(t, q, gyro, accel, bias):
     return q_c if q_s is None else q_s
 
 
+ISSUE14_WALKS = (("level", 10.0), ("hallway", 60.0))
+ISSUE14_VARIANTS = ("default", "always", "none")
+
+
+def orientation(variant: str, t, q, gyro, accel):
+    """The IMU orientation of one variant (``ISSUE14_VARIANTS``) and the corrector (or None)."""
+    from vdga.geometry import TiltBiasCorrector, smooth_if_consistent
+
+    if variant == "none":
+        return q, None
+    tb = TiltBiasCorrector(apply="evidence" if variant == "default" else "always").fit(t, q, accel)
+    q_c = tb.correct(t, q)
+    q_s, _ = smooth_if_consistent(t, q_c, gyro)
+    return (q_c if q_s is None else q_s), tb
+
+
+def sim_imu(cfg):
+    from vdga.sim import simulate_imu_walk
+
+    w = simulate_imu_walk(cfg)
+    R = Rotation.from_matrix(w.T_world_imu[:, :3, :3])
+    return w.imu_stamp_ns, w.quat_xyzw, w.gyro_rad_s, w.accel_m_s2, R
+
+
+def _stats(es) -> str:
+    e = np.concatenate(es)
+    return f"{np.median(e):.2f} / {np.percentile(e, 95):.2f}"
+
+
+def grid(seeds: int) -> dict:
+    from dataclasses import replace
+
+    from vdga.sim import WalkConfig
+
+    out: dict = {}
+    print("| IMU | walk | accel bias sd | " + " | ".join(ISSUE14_VARIANTS) + " | applied |")
+    print("| --- " * (4 + len(ISSUE14_VARIANTS)) + "|")
+    for incl in (0.0, 3.0):
+        for terrain, dur in ISSUE14_WALKS:
+            for ab in (0.0, 0.05, 0.1):
+                es: dict = {v: [] for v in ISSUE14_VARIANTS}
+                applied = 0
+                for seed in range(1, seeds + 1):
+                    c = WalkConfig(terrain=terrain, duration_s=dur, seed=seed)
+                    c = replace(c, imu=replace(c.imu, inclination_bias_deg=incl,
+                                               accel_bias_sd_m_s2=ab))  # fmt: skip
+                    t, q, g, acc, R = sim_imu(c)
+                    for v in ISSUE14_VARIANTS:
+                        qv, tb = orientation(v, t, q, g, acc)
+                        es[v].append(up_err_deg(qv, R))
+                        if v == "default":
+                            applied += int(tb.applied_)
+                key = f"{incl:g}deg/{terrain}{dur:g}s/ab{ab:g}"
+                out[key] = {v: {"median": float(np.median(np.concatenate(x))),
+                                "p95": float(np.percentile(np.concatenate(x), 95))}
+                            for v, x in es.items()}  # fmt: skip
+                out[key]["applied"] = applied
+                cells = " | ".join(_stats(es[v]) for v in ISSUE14_VARIANTS)
+                print(f"| {incl:g} deg | {dur:g} s {terrain} | {ab:g} | {cells} | {applied}/{seeds} |",
+                      flush=True)  # fmt: skip
+    return out
+
+
+def population(n: int) -> dict:
+    from vdga.sim import population_walk_configs
+
+    out: dict = {}
+    for terrain, dur in ISSUE14_WALKS:
+        per: dict = {v: [] for v in ISSUE14_VARIANTS}
+        rows = []
+        for person, _, cfg in population_walk_configs(n, duration_s=dur, terrain=terrain):
+            t, q, g, acc, R = sim_imu(cfg)
+            row = {"subject": int(getattr(person, "subject", len(rows))),
+                   "inclination_bias_deg": float(cfg.imu.inclination_bias_deg),
+                   "accel_bias_m_s2": float(np.linalg.norm(cfg.imu.accel_bias_m_s2 or [0, 0, 0]))}  # fmt: skip
+            for v in ISSUE14_VARIANTS:
+                qv, tb = orientation(v, t, q, g, acc)
+                e = up_err_deg(qv, R)
+                per[v].append(e)
+                row[v] = float(np.median(e))
+                if tb is not None and v == "default":
+                    row["applied"] = bool(tb.applied_)
+            rows.append(row)
+        print(f"population, {n} people, {dur:g} s {terrain}: median / p95 pooled; per-person medians "
+              "median [worst]")  # fmt: skip
+        for v in ISSUE14_VARIANTS:
+            meds = [float(np.median(e)) for e in per[v]]
+            print(f"  {v:8s} {_stats(per[v])}; {np.median(meds):.2f} [{max(meds):.2f}]")
+        for r in rows:
+            print("   ", {k: (round(x, 2) if isinstance(x, float) else x) for k, x in r.items()})
+        out[f"{terrain}{dur:g}s"] = rows
+    return out
+
+
+def process_walks(work: Path, seeds: int) -> dict:
+    """End to end: ``vdga process`` on rendered walks, default vs ``tilt_correction: none``."""
+    import subprocess
+    from dataclasses import replace
+
+    import yaml
+
+    from vdga.io import open_recording
+    from vdga.sim import WalkConfig, simulate_walk
+
+    work.mkdir(parents=True, exist_ok=True)
+    exe = Path(sys.executable).with_name("vdga")
+    none_cfg = work / "none.yaml"
+    none_cfg.write_text(yaml.safe_dump({"pipeline": {"tilt_correction": "none"}}))
+    out: dict = {}
+    print("| IMU | walk | seed | default | none | applied (estimate +- sd deg) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for incl in (0.0, 3.0):
+        for terrain, dur in ISSUE14_WALKS:
+            for seed in range(1, seeds + 1):
+                name = f"{terrain}_{dur:g}s_i{incl:g}_s{seed}"
+                bag = work / f"{name}.bag"
+                if not bag.exists():
+                    c = WalkConfig(terrain=terrain, duration_s=dur, seed=seed)
+                    simulate_walk(bag, replace(c, imu=replace(c.imu, inclination_bias_deg=incl)))
+                with open_recording(bag) as rec:
+                    truth = rec.read_truth()
+                res = {}
+                for variant, extra in (("default", []), ("none", ["-c", str(none_cfg)])):
+                    od = work / f"{name}_{variant}"
+                    subprocess.run([str(exe), "process", str(bag), "-o", str(od), "--no-rrd",
+                                    *extra], check=True, capture_output=True)  # fmt: skip
+                    g = np.genfromtxt(od / "ground.csv", delimiter=",", names=True, dtype=None,
+                                      encoding="utf-8")  # fmt: skip
+                    st = g["stamp_ns"].astype(np.int64)
+                    n = np.column_stack([g["nx"], g["ny"], g["nz"]]).astype(float)
+                    gp_t = truth.ground_plane.stamp_ns
+                    k = np.searchsorted(gp_t, st).clip(0, gp_t.size - 1)
+                    gp = truth.ground_plane.values[k]
+                    vis = truth.ground_visible.values[
+                        np.searchsorted(truth.ground_visible.stamp_ns, st).clip(
+                            0, truth.ground_visible.stamp_ns.size - 1)].astype(bool)  # fmt: skip
+                    n_true = gp[:, :3] / np.linalg.norm(gp[:, :3], axis=1, keepdims=True)
+                    ok = (g["status"] == "ok") & vis & np.all(np.isfinite(n), axis=1)
+                    c = np.clip(np.einsum("ij,ij->i", n[ok], n_true[ok]), -1, 1)
+                    e = np.degrees(np.arccos(c))
+                    summ = json.loads((od / "summary.json").read_text())
+                    res[variant] = {"median": float(np.median(e)), "p95": float(np.percentile(e, 95)),
+                                    "frames": int(ok.sum()),
+                                    "tilt_correction": summ.get("tilt_correction")}  # fmt: skip
+                tc = res["default"]["tilt_correction"] or {}
+                print(f"| {incl:g} deg | {dur:g} s {terrain} | {seed} | "
+                      f"{res['default']['median']:.2f} / {res['default']['p95']:.2f} | "
+                      f"{res['none']['median']:.2f} / {res['none']['p95']:.2f} | "
+                      f"{tc.get('applied')} ({tc.get('estimate_deg', float('nan')):.2f} +- "
+                      f"{tc.get('sd_deg', float('nan')):.2f}) |", flush=True)  # fmt: skip
+                out[name] = res
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--grid", action="store_true", help="issue 14's table, IMU-only")
+    ap.add_argument("--population", type=int, default=0, help="N people of the population")
+    ap.add_argument("--process", type=Path, help="end to end through vdga process (work dir)")
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per walk")
     ap.add_argument("--terrains", default="level,ramp:6,stairs,hallway")
     ap.add_argument("--json", type=Path, help="write the results here")
     a = ap.parse_args(argv)
+    if a.grid or a.population or a.process:
+        res = {}
+        if a.grid:
+            res["grid"] = grid(a.seeds)
+        if a.population:
+            res["population"] = population(a.population)
+        if a.process:
+            res["process"] = process_walks(a.process, a.seeds)
+        if a.json:
+            a.json.write_text(json.dumps(res, indent=2, default=str))
+        return 0
     pooled: dict = {}
     rows = []
     for terrain in a.terrains.split(","):

@@ -39,6 +39,7 @@ __all__ = ["TiltBiasCorrector"]
 
 _KNOT_BLOCK = 8  # knots per block when filtering the basis (bounded memory)
 _SAMPLE_BLOCK = 8192  # samples per block of the fit's equations (bounded memory)
+_MIN_VARYING_INTERVALS = 4  # shorter series (in knot intervals) get one constant tilt
 
 
 def _gaussian_kernel(sigma_samples: float, truncate: float = 4.0) -> np.ndarray:
@@ -312,6 +313,23 @@ class TiltBiasCorrector(Estimator):
         best).
     min_duration_s : float
         Shortest series accepted by :meth:`fit`, seconds.
+    apply : {"evidence", "always"}
+        ``"evidence"``: the fitted tilt is applied only when the walk supports it: its mean
+        exceeds ``significance`` times its standard deviation (:attr:`tilt_sd_deg_`), or the
+        knots' spread about the mean exceeds ``significance`` times what the residuals and
+        the accelerometer-bias confound explain; otherwise the tilt is zero and
+        :meth:`correct` returns the orientation unchanged. ``"always"``: the fit as is (the
+        behaviour before issue 14: on unbiased 10-60 s walks it put a 0.4-0.7 deg median
+        error into a perfect orientation). Series shorter than 4 knot intervals get one
+        constant tilt either way.
+    accel_bias_sd_m_s2 : float
+        Prior standard deviation of the (unknown) accelerometer bias per axis, m/s^2: a bias
+        ``b`` looks like a tilt of ``b / g`` wherever the walk cannot tell them apart (a
+        straight walk), so it enters the tilt's uncertainty (scaled by how much of it the
+        walk's turns resolve). Not used with ``accel_bias_m_s2``.
+    significance : float
+        The test's threshold in standard deviations (3: a 2-D tilt estimate of an unbiased
+        IMU exceeds it 1.1 % of the time).
 
     Attributes
     ----------
@@ -323,7 +341,29 @@ class TiltBiasCorrector(Estimator):
     accel_bias_m_s2_ : ndarray, shape (3,)
         Estimated accelerometer bias in S, m/s^2 (the last window's, causal).
     tilt_rms_deg_ : float
-        RMS tilt magnitude over the knots, degrees.
+        RMS tilt magnitude over the knots, degrees (of the applied tilt: 0 when not applied).
+    tilt_fit_rad_ : ndarray, shape (K, 2)
+        The fitted tilt at ``knot_ns_`` before the decision, radians.
+    applied_ : bool
+        Whether the fitted tilt is applied (``tilt_rad_`` is ``tilt_fit_rad_``, else zeros).
+    tilt_mean_deg_ : ndarray, shape (2,)
+        The fitted tilt's mean over the knots about world x and y, degrees.
+    tilt_estimate_deg_ : float
+        Its magnitude, degrees.
+    tilt_sd_deg_ : float
+        Standard deviation of that mean per axis, degrees:
+        ``hypot(tilt_sd_data_deg_, tilt_sd_accel_bias_deg_)``.
+    tilt_sd_data_deg_ : float
+        Its share from the data: the knots' spread over sqrt(knots) and the fit's residuals
+        over sqrt(independent low-pass windows), degrees.
+    tilt_sd_accel_bias_deg_ : float
+        Its share from an unknown accelerometer bias (``accel_bias_sd_m_s2 / g`` times the
+        square root of the share of its prior variance the walk leaves), degrees.
+    tilt_spread_deg_ : float
+        RMS per axis of the knots about their mean, degrees (a varying tilt's size).
+    residual_deg_ : float
+        RMS of the fit's residuals (low-passed world horizontal specific force it does not
+        explain), as a tilt, degrees.
     n_samples_ : int
         Finite IMU samples used.
     """
@@ -344,6 +384,9 @@ class TiltBiasCorrector(Estimator):
         history_s: float = 20.0,
         causal_lag_s: float = 2.0,
         min_duration_s: float = 4.0,
+        apply: str = "evidence",
+        accel_bias_sd_m_s2: float = 0.05,
+        significance: float = 3.0,
     ) -> None:
         self.lowpass_sigma_s = lowpass_sigma_s
         self.knot_spacing_s = knot_spacing_s
@@ -358,6 +401,9 @@ class TiltBiasCorrector(Estimator):
         self.history_s = history_s
         self.causal_lag_s = causal_lag_s
         self.min_duration_s = min_duration_s
+        self.apply = apply
+        self.accel_bias_sd_m_s2 = accel_bias_sd_m_s2
+        self.significance = significance
 
     # ------------------------------------------------------------------ validation
     def _check_settings(self) -> None:
@@ -369,6 +415,12 @@ class TiltBiasCorrector(Estimator):
             raise InputError(f"edge_power must be >= 0, got {self.edge_power!r}")
         if not (np.isfinite(self.causal_lag_s) and self.causal_lag_s >= 0):
             raise InputError(f"causal_lag_s must be >= 0, got {self.causal_lag_s!r}")
+        if self.apply not in ("evidence", "always"):
+            raise InputError(f"apply must be 'evidence' or 'always', got {self.apply!r}")
+        for name in ("accel_bias_sd_m_s2", "significance"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise InputError(f"{name} must be a number >= 0, got {v!r}")
         if not (np.isfinite(self.smoothness) and self.smoothness >= 0):
             raise InputError(f"smoothness must be >= 0, got {self.smoothness!r}")
         if self.accel_bias_prior is not None and not (
@@ -423,7 +475,12 @@ class TiltBiasCorrector(Estimator):
         tilt (K, 2) rad, bias (3,)."""
         n = t_s.size
         span = t_s[-1] - t_s[0]
-        nk = max(2, int(np.ceil(span / self.knot_spacing_s)) + 1)
+        # A walk shorter than ~4 knot intervals cannot tell a varying tilt from its changes
+        # of speed (a 0.1 m/s^2 mean acceleration is a 0.6 deg tilt) and its end knots see
+        # half a low-pass only (they swung by +-2 deg on 10 s walks): one constant tilt.
+        # (Not the causal variant's windows: their end is what is used, and is tuned as is.)
+        short = not self.causal and span < _MIN_VARYING_INTERVALS * self.knot_spacing_s
+        nk = 2 if short else max(2, int(np.ceil(span / self.knot_spacing_s)) + 1)
         knots = np.linspace(t_s[0], t_s[-1], nk)
         sig = self.lowpass_sigma_s * fs_hz
         if self.stride_average:
@@ -458,10 +515,16 @@ class TiltBiasCorrector(Estimator):
         # length (~100 MB of transients on a 60-minute walk at 5 s knots).
         D = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(max(nk - 2, 0), nk))
         DtD = (self.smoothness * g) ** 2 * (D.T @ D)
+        if short:  # the two knots held equal (a stiff first difference)
+            D1 = sparse.diags([1.0, -1.0], [0, 1], shape=(1, nk))
+            DtD = DtD + (1e3 * g) ** 2 * (D1.T @ D1)
         RtR = sparse.block_diag(
             [DtD, DtD, (self.accel_bias_prior or 1.0) ** 2 * sparse.eye(3)], format="csc"
         )
-        for _ in range(3):
+        self._last_blocks = []
+        for it in range(3):
+            last = it == 2
+            blocks = []
             # The equations block by block of samples (each with the filter's margin on both
             # sides): the per-sample rotations and their low-passed copies of a whole
             # 10-minute series took ~30 MB, growing with its length.
@@ -511,6 +574,8 @@ class TiltBiasCorrector(Estimator):
                 rhs[:nk] += -g * (Bb.T @ (ws * yy))
                 rhs[nk : 2 * nk] += g * (Bb.T @ (ws * yx))
                 rhs[2 * nk :] += LRx.T @ (ws * yx) + LRy.T @ (ws * yy)
+                if last:  # kept for the residuals after the last step (the uncertainty)
+                    blocks.append((Bb, LRx, LRy, yx, yy, ws))
             # Weights of mean 1: the balance between data and the priors does not depend on
             # how much of the walk turns.
             w_mean = w_sum / n
@@ -529,7 +594,80 @@ class TiltBiasCorrector(Estimator):
             theta += np.column_stack([sol[:nk], sol[nk : 2 * nk]])
             if est_b:
                 b += sol[2 * nk :]
+        self._evidence = self._uncertainty(G, sol, blocks, nk, est_b, t_s[-1] - t_s[0], w_mean)
         return knots, theta, b
+
+    def _uncertainty(self, G, sol, blocks, nk, est_b, span_s, w_mean):
+        """Per-axis standard deviation of the fitted tilt, radians: (data, confound).
+
+        ``data``: the weighted RMS of the fit's residuals (the low-passed world horizontal
+        specific force the tilt and bias do not explain: dynamic accelerations the stride
+        average left, starts and stops, turns), as a tilt (/ g), over the square root of the
+        number of independent low-pass windows (one per ``2.5 lowpass_sigma_s``).
+        ``confound``: an accelerometer bias of ``accel_bias_sd_m_s2`` per axis looks like a
+        tilt of ``b / g`` wherever the walk cannot tell them apart; the share of that prior
+        variance the walk leaves (the least observable direction of the bias block of the
+        normal equations' inverse, relative to its prior; ~1 on a straight walk, less with
+        turns) scales it. With a known bias (``accel_bias_m_s2``) there is no confound.
+        """
+        g = GRAVITY_M_S2
+        d_ty, d_tx, db = sol[nk : 2 * nk], sol[:nk], sol[2 * nk :]
+        ss = wsum = 0.0
+        for Bb, LRx, LRy, yx, yy, ws in blocks:
+            ex = yx - (g * (Bb @ d_ty) + (LRx @ db if est_b else 0.0))
+            ey = yy - (-g * (Bb @ d_tx) + (LRy @ db if est_b else 0.0))
+            ss += float(np.sum(ws * (ex * ex + ey * ey)))
+            wsum += 2.0 * float(ws.sum())
+        rms = np.sqrt(ss / wsum) if wsum > 0 else 0.0
+        self._residual_rms = float(rms)
+        n_eff = max(1.0, span_s / (2.5 * self.lowpass_sigma_s))
+        data = rms / g / np.sqrt(n_eff)
+        if self.accel_bias_m_s2 is not None:
+            return float(data), 0.0
+        share = 1.0
+        if est_b:
+            Gd = G.toarray()
+            try:
+                Gi_bb = np.linalg.inv(Gd)[2 * nk :, 2 * nk :]
+                share = float(np.clip(np.max(np.linalg.eigvalsh(Gi_bb)) * self.accel_bias_prior**2, 0, 1))
+            except np.linalg.LinAlgError:
+                share = 1.0
+        return float(data), float(np.sqrt(share) * self.accel_bias_sd_m_s2 / g)
+
+    def _decide(self, th: np.ndarray) -> dict:
+        """Whether the fitted tilt ``th`` (K, 2) rad is supported by the fit's evidence
+        (``self._evidence`` of the same :meth:`_solve`), and the numbers behind it."""
+        data_sd, conf_sd = self._evidence
+        # The walk's mean tilt and its standard error: the knots' spread about it (speed
+        # changes and what the stride average leaves move the knots; knots 5 s apart with a
+        # 2 s low-pass are nearly independent) over sqrt(knots), the residuals' share and
+        # the accelerometer-bias confound, per axis.
+        mean = th.mean(axis=0)
+        spread = float(np.sqrt(np.mean(np.sum((th - mean) ** 2, axis=1)) / 2.0))
+        se = spread / np.sqrt(th.shape[0]) if th.shape[0] > 2 else 0.0
+        sd = float(np.sqrt(se**2 + data_sd**2 + conf_sd**2))
+        resid = self._residual_rms / GRAVITY_M_S2
+        # Under no tilt the mean's 2-D estimate is ~ Rayleigh(sd): |mean| > 3 sd happens
+        # 1.1 % of the time. Or a varying tilt: the knots' spread about the mean above
+        # ``significance`` times what one knot's equations leave unexplained (the residuals'
+        # rms as a tilt) and the confound (unbiased 60 s walks: spread 0.3-0.8 deg against a
+        # 1.1-1.4 deg limit; 3 deg RMS biased ones 1.5-2.9 deg). Neither: the data do not
+        # support a tilt and nothing is applied (not even the knots' variation, which
+        # without a tilt is mostly the walk's changes of speed).
+        vary = th.shape[0] > 2 and spread > self.significance * np.hypot(resid, conf_sd)
+        applied = bool(
+            self.apply == "always" or np.linalg.norm(mean) > self.significance * sd or vary
+        )
+        return {
+            "applied": applied,
+            "mean_deg": np.degrees(mean),
+            "estimate_deg": float(np.degrees(np.linalg.norm(mean))),
+            "sd_deg": float(np.degrees(sd)),
+            "sd_data_deg": float(np.degrees(np.hypot(se, data_sd))),
+            "sd_accel_bias_deg": float(np.degrees(conf_sd)),
+            "spread_deg": float(np.degrees(spread)),
+            "residual_deg": float(np.degrees(resid)),
+        }
 
     def fit(self, stamp_ns, quat_xyzw, accel_m_s2) -> TiltBiasCorrector:
         """Estimate the tilt bias from a whole IMU series.
@@ -566,17 +704,42 @@ class TiltBiasCorrector(Estimator):
             self.tilt_rad_ = theta
         else:
             ups = np.arange(min(self.min_duration_s, t_s[-1]), t_s[-1] + 1e-9, self.update_s)
-            thetas = []
+            thetas, fits, applied = [], [], []
             b = np.zeros(3)
             for u in ups:
                 sel = (t_s > u - self.history_s) & (t_s <= u)
                 knots, theta, b = self._solve(t_s[sel], q[sel], a[sel], fs, b)
                 at = max(u - self.causal_lag_s, t_s[sel][0])
-                thetas.append([np.interp(at, knots, theta[:, k]) for k in range(2)])
+                held = [np.interp(at, knots, theta[:, k]) for k in range(2)]
+                d = self._decide(theta)
+                fits.append(held)
+                applied.append(d["applied"])
+                thetas.append(held if d["applied"] else [0.0, 0.0])
             # Before the first update: the first estimate (from the first seconds) holds.
             self.knot_ns_ = t[0] + np.round(ups * NS_PER_S).astype(np.int64)
             self.tilt_rad_ = np.asarray(thetas)
+            self._causal_fit, self._causal_applied, self._causal_decision = (
+                np.asarray(fits), applied, d
+            )
         self.accel_bias_m_s2_ = b if known is None else known + b
+        if not self.causal:
+            d = self._decide(self.tilt_rad_)
+            self.tilt_fit_rad_ = self.tilt_rad_
+            if not d["applied"]:
+                self.tilt_rad_ = np.zeros_like(self.tilt_fit_rad_)
+        else:
+            # Decided window by window (on what each update saw): the last window's numbers.
+            d = self._causal_decision
+            d["applied"] = bool(np.any(self._causal_applied))
+            self.tilt_fit_rad_ = self._causal_fit
+        self.applied_ = d["applied"]
+        self.tilt_mean_deg_ = d["mean_deg"]
+        self.tilt_estimate_deg_ = d["estimate_deg"]
+        self.tilt_sd_deg_ = d["sd_deg"]
+        self.tilt_sd_data_deg_ = d["sd_data_deg"]
+        self.tilt_sd_accel_bias_deg_ = d["sd_accel_bias_deg"]
+        self.tilt_spread_deg_ = d["spread_deg"]
+        self.residual_deg_ = d["residual_deg"]
         self.tilt_rms_deg_ = float(np.degrees(np.sqrt(np.mean(np.sum(self.tilt_rad_**2, axis=1)))))
         self.n_samples_ = int(t.size)
         return self

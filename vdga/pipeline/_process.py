@@ -880,6 +880,14 @@ class _Run:
                 "smoothed": smoothed,
                 "tilt_rms_deg": float(corr.tilt_rms_deg_),
                 "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_, dtype=float),
+                # The evidence (issue 14): the walk's mean tilt, its standard deviation and
+                # whether the fit was applied.
+                "evidence": {
+                    "applied": bool(corr.applied_),
+                    "estimate_deg": float(corr.tilt_estimate_deg_),
+                    "sd_deg": float(corr.tilt_sd_deg_),
+                    "spread_deg": float(corr.tilt_spread_deg_),
+                },
             }
         )
         self._tick("tilt_correction", t0)
@@ -931,7 +939,11 @@ class _Run:
                 "given" if self.config.pipeline.accel_bias_m_s2 is not None else "estimated"
             ),
         }
+        ev = [p["evidence"] for p in parts]
+        out["applied"] = any(e["applied"] for e in ev)
+        out.update({k: ev[0][k] for k in ("estimate_deg", "sd_deg", "spread_deg")})
         if len(parts) > 1:
+            out["evidence_by_segment"] = ev
             out["segments"] = len(parts)
             out["accel_bias_m_s2_by_segment"] = bias.tolist()
             out["tilt_rms_deg_by_segment"] = [p["tilt_rms_deg"] for p in parts]
