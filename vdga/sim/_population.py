@@ -29,7 +29,6 @@ import dataclasses
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from scipy.stats import norm
@@ -48,7 +47,6 @@ __all__ = [
     "subject_walk_config",
 ]
 
-Group = Literal["young", "elderly"]
 GROUPS: tuple[str, ...] = ("young", "elderly")
 
 # Distributions per group. ("n", mean, sd, lo, hi): a normal truncated to [lo, hi];
