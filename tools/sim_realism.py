@@ -349,7 +349,7 @@ def _spread(values: list[float], fmt: str) -> str:
         return "-"
     if len(v) == 1:
         return fmt.format(v[0])
-    return f"{fmt.format(np.median(v))} [{fmt.format(v.min())}-{fmt.format(v.max())}]"
+    return f"{fmt.format(np.median(v))} [{fmt.format(v.min())}, {fmt.format(v.max())}]"
 
 
 def population_table(n_per_group: int, duration_s: float, population_seed: int) -> dict:
