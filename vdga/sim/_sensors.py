@@ -185,8 +185,9 @@ class FsrModel:
     """Heel FSR divider voltage over the gait cycle (dissertation Fig. 26).
 
     0 V unloaded; at heel strike a first-order rise (time constant ``rise_time_s``) to the
-    stride's loaded level (~3.2 V), optionally sagging by ``plateau_droop``; to 0 V as the heel lifts (phase 0.40-0.45); in swing the
-    heel touches the FSR again at a low preload; 12-bit ADC quantisation.
+    stride's loaded level (~3.2 V), optionally sagging by ``plateau_droop`` through stance;
+    to 0 V as the heel lifts (phase 0.40-0.45); in swing the heel touches the FSR again at a
+    low preload; 12-bit ADC quantisation.
     """
 
     def __init__(self, config: FsrSimConfig, n_strides: int, rng: np.random.Generator) -> None:
@@ -210,7 +211,7 @@ class FsrModel:
     ) -> np.ndarray:
         """Noise-free voltage (N,) at times t given the initial contacts ``t_hs``, each
         time's stride index and, per stride, the delay from initial contact to heel contact
-        (forefoot landings; None = heel first). ``stride_phase`` (N,, the walk's phase within
+        (forefoot landings; None = heel first). ``stride_phase`` (N,: the walk's phase within
         the stride) and ``lift_time_s`` (per stride, contact to heel lift, seconds) replace
         the time-proportional phase when the walker stops within strides."""
         c = self.config
