@@ -100,6 +100,15 @@ def test_elderly_walk_slower_with_a_longer_stance_and_a_smaller_swing():
     )
     assert old["cadence_hz"] < young["cadence_hz"] - 0.03
     assert old["stance"] > young["stance"] + 0.015
+    # The in-memory walk carries the same true toe-offs: stance as drawn.
+    p = draw_subject(2, group="elderly")
+    w = simulate_imu_walk(subject_walk_config(p, duration_s=8.0, seed=4))
+    hs, to = w.heel_strike_s, w.toe_off_s
+    k = np.searchsorted(hs, to) - 1
+    ok = (k >= 0) & (k < len(hs) - 1)
+    stance = (to[ok] - hs[k[ok]]) / (hs[k[ok] + 1] - hs[k[ok]])
+    assert np.median(stance) == pytest.approx(p.stance_fraction, abs=0.01)
+    assert not w.stopped.any()
     assert old["range_deg"] < young["range_deg"] - 4.0
     # The template's trough follows each person's toe-off (the timing warp).
     for g, r in (("young", young), ("elderly", old)):

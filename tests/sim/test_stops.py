@@ -23,6 +23,7 @@ def test_a_stop_stands_still_in_mid_stance_and_walks_on():
     sim = WalkSimulator(cfg)
     kin = sim.kinematics
     still = kin.stopped(w.t_s)
+    assert np.array_equal(w.stopped, still)
     # 12 s with a stop after every 3 s of walking: two full 2 s stops fit (walk 3, stop
     # 2.4 incl. easing, walk 3, stop...).
     runs = np.flatnonzero(np.diff(still.astype(int)) == 1)

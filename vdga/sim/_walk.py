@@ -341,6 +341,11 @@ class SimImuWalk:
         True gait phase in [0, 1).
     heel_strike_s : ndarray, shape (M,)
         True heel-strike instants, seconds from the start.
+    toe_off_s : ndarray, shape (M2,)
+        True toe-off instants (the end of each stance), seconds from the start.
+    stopped : ndarray, shape (N,), bool
+        Whether the walker stands still at each IMU sample (``gait.stop_every_s``; the
+        truth phase keeps advancing linearly through a stop).
     """
 
     config: WalkConfig
@@ -354,6 +359,8 @@ class SimImuWalk:
     T_world_imu: np.ndarray
     gait_phase: np.ndarray
     heel_strike_s: np.ndarray
+    toe_off_s: np.ndarray
+    stopped: np.ndarray
 
 
 def simulate_imu_walk(config: WalkConfig = WalkConfig()) -> SimImuWalk:  # noqa: B008 (frozen)
@@ -367,10 +374,12 @@ def simulate_imu_walk(config: WalkConfig = WalkConfig()) -> SimImuWalk:  # noqa:
         return np.concatenate([getattr(w, name) for w in wins])
 
     stamps = cat("imu_stamp_ns")
+    t_s = (stamps - config.start_time_ns) / 1e9
+    to = sim.kinematics.t_to
     return SimImuWalk(
         config=config,
         mount=sim.mount,
-        t_s=(stamps - config.start_time_ns) / 1e9,
+        t_s=t_s,
         imu_stamp_ns=stamps,
         quat_xyzw=cat("quat_xyzw"),
         gyro_rad_s=cat("gyro_rad_s"),
@@ -379,6 +388,8 @@ def simulate_imu_walk(config: WalkConfig = WalkConfig()) -> SimImuWalk:  # noqa:
         T_world_imu=cat("T_world_imu"),
         gait_phase=cat("gait_phase"),
         heel_strike_s=(cat("heel_strike_ns") - config.start_time_ns) / 1e9,
+        toe_off_s=to[(to >= 0.0) & (to < sim.duration_s)],
+        stopped=sim.kinematics.stopped(t_s),
     )
 
 
