@@ -152,7 +152,7 @@ def test_rrd_holds_the_frames_and_series(full):
     ("walk", "skipped", "present", "absent"),
     [
         (Walk(duration_s=14.0, depth=False), ["ground"], ["gait.csv"], ["ground.csv", "fig28"]),
-        (Walk(duration_s=14.0, fsr=False), ["FSR"], ["ground.csv", "gait.csv"], ["fig26", "fig29"]),
+        (Walk(duration_s=14.0, fsr=False), ["FSR"], ["ground.csv", "gait.csv"], ["fig26"]),
         (
             Walk(duration_s=14.0, imu=False),
             ["IMU", "world frame"],
@@ -182,8 +182,13 @@ def test_partial_recordings_yield_what_they_can(tmp_path, walk, skipped, present
         assert all(r["nx"] == "" and r["status"] == "ok" for r in grows)  # no world frame
         assert np.median([abs(float(r["height"]) - walk.height_m) for r in grows]) < 0.005
     if not walk.fsr:
+        # The IMU fallback (docs/gait.md): heel strikes from the shank gyro, one per stride
+        # (1 s strides; the first contact has no swing before it), labelled from them.
+        assert res.summary["gait"]["heel_strike_source"] == "imu_fallback"
+        assert 12 <= res.summary["gait"]["heel_strikes"] <= 14
+        assert any("heel strikes from the shank IMU" in n for n in res.summary["notes"])
         _, rows = _rows(out / "gait.csv")
-        assert all(r["phase_ref"] == "" and r["phase"] == "" for r in rows)
+        assert sum(r["phase_ref"] != "" for r in rows) > 0.7 * len(rows)
     if not walk.depth:
         s = res.summary
         by = s["gait"]["self_trained_model"]["by_features"]
