@@ -175,9 +175,12 @@ def population(n: int) -> dict:
         rows = []
         for person, _, cfg in population_walk_configs(n, duration_s=dur, terrain=terrain):
             t, q, g, acc, R = sim_imu(cfg)
+            from vdga.sim import WalkSimulator
+
+            b = WalkSimulator(cfg).imu_model.accel_bias  # the drawn device bias (truth)
             row = {"subject": int(getattr(person, "subject", len(rows))),
                    "inclination_bias_deg": float(cfg.imu.inclination_bias_deg),
-                   "accel_bias_m_s2": float(np.linalg.norm(cfg.imu.accel_bias_m_s2 or [0, 0, 0]))}  # fmt: skip
+                   "accel_bias_m_s2": float(np.linalg.norm(b))}  # fmt: skip
             for v in ISSUE14_VARIANTS:
                 qv, tb = orientation(v, t, q, g, acc)
                 e = up_err_deg(qv, R)
@@ -227,7 +230,7 @@ def process_walks(work: Path, seeds: int) -> dict:
                 res = {}
                 for variant, extra in (("default", []), ("none", ["-c", str(none_cfg)])):
                     od = work / f"{name}_{variant}"
-                    subprocess.run([str(exe), "process", str(bag), "-o", str(od), "--no-rrd",
+                    subprocess.run([str(exe), "process", str(bag), "-o", str(od), "--no-rrd", "--force",
                                     *extra], check=True, capture_output=True)  # fmt: skip
                     g = np.genfromtxt(od / "ground.csv", delimiter=",", names=True, dtype=None,
                                       encoding="utf-8")  # fmt: skip

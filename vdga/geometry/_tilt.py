@@ -316,8 +316,8 @@ class TiltBiasCorrector(Estimator):
     apply : {"evidence", "always"}
         ``"evidence"``: the fitted tilt is applied only when the walk supports it: its mean
         exceeds ``significance`` times its standard deviation (:attr:`tilt_sd_deg_`), or the
-        knots' spread about the mean exceeds ``significance`` times what the residuals and
-        the accelerometer-bias confound explain; otherwise the tilt is zero and
+        knots' spread about the mean exceeds ``variation_significance`` times the fit's
+        residual rms; otherwise the tilt is zero and
         :meth:`correct` returns the orientation unchanged. ``"always"``: the fit as is (the
         behaviour before issue 14: on unbiased 10-60 s walks it put a 0.4-0.7 deg median
         error into a perfect orientation). Series shorter than 4 knot intervals get one
@@ -326,10 +326,15 @@ class TiltBiasCorrector(Estimator):
         Prior standard deviation of the (unknown) accelerometer bias per axis, m/s^2: a bias
         ``b`` looks like a tilt of ``b / g`` wherever the walk cannot tell them apart (a
         straight walk), so it enters the tilt's uncertainty (scaled by how much of it the
-        walk's turns resolve). Not used with ``accel_bias_m_s2``.
+        walk's turns resolve). Not used with ``accel_bias_m_s2``. 0.08: the simulated
+        population's devices (0.01-0.15 m/s^2 per axis) put up to 1.2 deg of apparent tilt
+        into an unbiased orientation on a 10 s walk, which 0.05 let through.
     significance : float
-        The test's threshold in standard deviations (3: a 2-D tilt estimate of an unbiased
-        IMU exceeds it 1.1 % of the time).
+        The mean's test threshold in standard deviations (2.5: a 2-D estimate of a zero tilt
+        exceeds it 4.4 % of the time, if its standard deviation is right).
+    variation_significance : float
+        The variation's test: the knots' spread about their mean must exceed this many
+        times the fit's residual rms (as a tilt).
 
     Attributes
     ----------
@@ -385,8 +390,9 @@ class TiltBiasCorrector(Estimator):
         causal_lag_s: float = 2.0,
         min_duration_s: float = 4.0,
         apply: str = "evidence",
-        accel_bias_sd_m_s2: float = 0.05,
-        significance: float = 3.0,
+        accel_bias_sd_m_s2: float = 0.08,
+        significance: float = 2.5,
+        variation_significance: float = 2.8,
     ) -> None:
         self.lowpass_sigma_s = lowpass_sigma_s
         self.knot_spacing_s = knot_spacing_s
@@ -404,6 +410,7 @@ class TiltBiasCorrector(Estimator):
         self.apply = apply
         self.accel_bias_sd_m_s2 = accel_bias_sd_m_s2
         self.significance = significance
+        self.variation_significance = variation_significance
 
     # ------------------------------------------------------------------ validation
     def _check_settings(self) -> None:
@@ -417,7 +424,7 @@ class TiltBiasCorrector(Estimator):
             raise InputError(f"causal_lag_s must be >= 0, got {self.causal_lag_s!r}")
         if self.apply not in ("evidence", "always"):
             raise InputError(f"apply must be 'evidence' or 'always', got {self.apply!r}")
-        for name in ("accel_bias_sd_m_s2", "significance"):
+        for name in ("accel_bias_sd_m_s2", "significance", "variation_significance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be a number >= 0, got {v!r}")
@@ -647,14 +654,15 @@ class TiltBiasCorrector(Estimator):
         se = spread / np.sqrt(th.shape[0]) if th.shape[0] > 2 else 0.0
         sd = float(np.sqrt(se**2 + data_sd**2 + conf_sd**2))
         resid = self._residual_rms / GRAVITY_M_S2
-        # Under no tilt the mean's 2-D estimate is ~ Rayleigh(sd): |mean| > 3 sd happens
-        # 1.1 % of the time. Or a varying tilt: the knots' spread about the mean above
-        # ``significance`` times what one knot's equations leave unexplained (the residuals'
-        # rms as a tilt) and the confound (unbiased 60 s walks: spread 0.3-0.8 deg against a
-        # 1.1-1.4 deg limit; 3 deg RMS biased ones 1.5-2.9 deg). Neither: the data do not
-        # support a tilt and nothing is applied (not even the knots' variation, which
-        # without a tilt is mostly the walk's changes of speed).
-        vary = th.shape[0] > 2 and spread > self.significance * np.hypot(resid, conf_sd)
+        # Under no tilt the mean's 2-D estimate is ~ Rayleigh(sd): |mean| > 2.5 sd happens
+        # 4.4 % of the time. Or a varying tilt: the knots' spread about the mean above
+        # ``variation_significance`` times what one knot's equations leave unexplained (the
+        # residuals' rms as a tilt). On 60 s walks (grid and population, tools/
+        # eval_tilt_bias.py) the spread was 1.4-2.4x the residual without an inclination
+        # bias and 3-11x with one. Neither: the data do not support a tilt and nothing is
+        # applied (not even the knots' variation, which without a tilt is mostly the walk's
+        # changes of speed).
+        vary = th.shape[0] > 2 and spread > self.variation_significance * resid
         applied = bool(
             self.apply == "always" or np.linalg.norm(mean) > self.significance * sd or vary
         )
