@@ -34,6 +34,7 @@ from vdga.gait._models import (
 )
 from vdga.gait._online import OnlinePhaseEstimator
 from vdga.gait._tracker import PhaseTracker, TrackerConfig, track_phase
+from vdga.gait._trees import GbmPhasorRegressor
 from vdga.gait._walks import (
     GaitWalk,
     ProtocolResult,
@@ -52,6 +53,7 @@ __all__ = [
     "FeatureSpec",
     "GaitConfig",
     "GaitWalk",
+    "GbmPhasorRegressor",
     "GroundSeries",
     "HeelStrikeDetector",
     "MlpPhasorRegressor",

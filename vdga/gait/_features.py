@@ -21,7 +21,16 @@ _GROUPS: dict[str, tuple[str, ...]] = {
     "ground_normal": ("n_c_x", "n_c_y", "n_c_z"),
     "ground_normal_w": ("n_w_x", "n_w_y", "n_w_z"),
     "ground_height": ("height",),
+    # In the walk frame G (vdga.gait._frame): invariant to how the unit was put on.
+    "gyro_g": ("gyro_g_fwd", "gyro_g_up", "gyro_g_ml"),
+    "accel_g": ("accel_g_fwd", "accel_g_up", "accel_g_ml"),
+    "gyro_gn": ("gyro_gn_fwd", "gyro_gn_up", "gyro_gn_ml"),
+    "gravity_g": ("up_g_fwd", "up_g_up", "up_g_ml"),
+    "ground_normal_g": ("n_g_fwd", "n_g_up", "n_g_ml"),
+    "height_rel": ("height_rel",),
 }
+#: Groups computed in the walk frame (they depend on the walk's history: not row-local).
+_FRAME_GROUPS = ("gyro_g", "accel_g", "gyro_gn", "gravity_g", "ground_normal_g", "height_rel")
 #: Tokens of a feature string ("imu+ground+lags") and what each adds.
 _TOKENS: dict[str, tuple[str, ...]] = {
     "imu": ("gyro", "accel"),
@@ -30,7 +39,15 @@ _TOKENS: dict[str, tuple[str, ...]] = {
     "ground": ("ground_normal", "ground_height"),
     "ground_w": ("ground_normal_w", "ground_height"),
     "ground_n": ("ground_normal",),
+    "inv": ("gyro_g", "accel_g"),
+    "inv_norm": ("gyro_gn",),
+    "inv_up": ("gravity_g",),
+    "inv_ground": ("ground_normal_g", "height_rel"),
 }
+#: Walk frame defaults: 1 s blocks, statistics forgotten over ~60 s, first frame after 2 s.
+DEFAULT_FRAME_BLOCK_S = 1.0
+DEFAULT_FRAME_TAU_S = 60.0
+DEFAULT_FRAME_WARMUP_BLOCKS = 2
 #: Defaults of the "lags" token: lagged copies and causal low-passes of every base column.
 DEFAULT_LAGS_S = (0.04, 0.08, 0.16, 0.24, 0.32)
 DEFAULT_EMA_TAU_S = (0.1, 0.3)
@@ -135,6 +152,9 @@ class FeatureSpec:
     rate_hz: float = 100.0
     ground_interp: str = "previous"
     name: str = field(default="imu", compare=False)
+    frame_block_s: float = DEFAULT_FRAME_BLOCK_S
+    frame_tau_s: float = DEFAULT_FRAME_TAU_S
+    frame_warmup_blocks: int = DEFAULT_FRAME_WARMUP_BLOCKS
 
     def __post_init__(self) -> None:
         unknown = [g for g in self.groups if g not in _GROUPS]
@@ -146,6 +166,8 @@ class FeatureSpec:
             )
         if not self.rate_hz > 0:
             raise InputError("rate_hz must be positive")
+        if not (self.frame_block_s > 0 and self.frame_tau_s > 0 and self.frame_warmup_blocks >= 1):
+            raise InputError("walk frame: need frame_block_s > 0, frame_tau_s > 0, warm-up >= 1")
         if any(not lag > 0 for lag in self.lags_s) or any(not tau > 0 for tau in self.ema_tau_s):
             raise InputError("lags_s and ema_tau_s must be positive seconds")
 
@@ -180,13 +202,28 @@ class FeatureSpec:
 
     @property
     def uses_orientation(self) -> bool:
-        return any(g in ("gravity", "quat") for g in self.groups)
+        return any(g in ("gravity", "quat", "gravity_g", "ground_normal_g") for g in self.groups)
+
+    @property
+    def uses_frame(self) -> bool:
+        """Whether some predictors are in the walk frame (running statistics of the walk)."""
+        return any(g in _FRAME_GROUPS for g in self.groups)
+
+    @property
+    def frame_settings(self):
+        from vdga.gait._frame import FrameSettings
+
+        n = max(1, round(self.frame_block_s * self.rate_hz))
+        return FrameSettings(
+            n, float(np.exp(-self.frame_block_s / self.frame_tau_s)), self.frame_warmup_blocks
+        )
 
     @property
     def row_local(self) -> bool:
         """Whether a row's predictors depend only on that row's samples (and the ground
-        series): no lags, no low-passes. Then any subset of rows can be built alone."""
-        return not (self.lags_s or self.ema_tau_s)
+        series): no lags, no low-passes, no walk frame. Then any subset of rows can be
+        built alone."""
+        return not (self.lags_s or self.ema_tau_s or self.uses_frame)
 
     @property
     def base_names(self) -> list[str]:
@@ -218,6 +255,9 @@ class FeatureSpec:
             "rate_hz": self.rate_hz,
             "ground_interp": self.ground_interp,
             "name": self.name,
+            "frame_block_s": self.frame_block_s,
+            "frame_tau_s": self.frame_tau_s,
+            "frame_warmup_blocks": self.frame_warmup_blocks,
         }
 
     @classmethod
@@ -229,6 +269,9 @@ class FeatureSpec:
             float(d.get("rate_hz", 100.0)),
             str(d.get("ground_interp", "previous")),
             str(d.get("name", "")),
+            float(d.get("frame_block_s", DEFAULT_FRAME_BLOCK_S)),
+            float(d.get("frame_tau_s", DEFAULT_FRAME_TAU_S)),
+            int(d.get("frame_warmup_blocks", DEFAULT_FRAME_WARMUP_BLOCKS)),
         )
 
 
@@ -276,8 +319,11 @@ def _base_columns(
     ground: GroundSeries | None,
 ) -> np.ndarray:
     cols = []
+    frame = _walk_frame(spec, stamp_ns, gyro, accel, quat, ground) if spec.uses_frame else None
     for g in spec.groups:
-        if g == "gyro":
+        if frame is not None and g in frame:
+            cols.append(frame[g])
+        elif g == "gyro":
             cols.append(gyro)
         elif g == "accel":
             cols.append(accel)
@@ -295,6 +341,47 @@ def _base_columns(
                 )
             cols.append(_ground_at(ground, g, stamp_ns, spec.ground_interp))
     return np.concatenate(cols, axis=1)
+
+
+def _walk_frame(
+    spec: FeatureSpec,
+    stamp_ns: np.ndarray,
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    quat: np.ndarray | None,
+    ground: GroundSeries | None,
+) -> dict[str, np.ndarray]:
+    """The walk-frame groups of a spec, each (N, C) (NaN before the first frame)."""
+    from vdga.gait._frame import frame_series, rotate_rows, world_in_sensor
+
+    height = None
+    if any(g in ("ground_normal_g", "height_rel") for g in spec.groups):
+        if ground is None:
+            raise InputError(f"feature set {spec.name!r} needs ground estimates (a GroundSeries)")
+        height = _ground_at(ground, "ground_height", stamp_ns, "previous")[:, 0]
+    R, rms, hm = frame_series(gyro, accel, height, spec.frame_settings)
+    out = {}
+    for g in spec.groups:
+        if g == "gyro_g":
+            out[g] = rotate_rows(R, gyro)
+        elif g == "gyro_gn":
+            out[g] = rotate_rows(R, gyro) / rms[:, None]
+        elif g == "accel_g":
+            out[g] = rotate_rows(R, accel)
+        elif g in ("gravity_g", "ground_normal_g"):
+            if quat is None:
+                raise InputError(f"feature group {g!r} needs the IMU orientation (quat_xyzw)")
+            if g == "gravity_g":
+                v = world_in_sensor(quat, np.broadcast_to([0.0, 0.0, 1.0], (quat.shape[0], 3)))
+            else:
+                nw = _ground_at(ground, "ground_normal_w", stamp_ns, "previous")
+                bad = ~np.all(np.isfinite(nw), axis=1)
+                v = world_in_sensor(quat, np.where(bad[:, None], 0.0, nw))
+                v[bad] = np.nan
+            out[g] = rotate_rows(R, v)
+        elif g == "height_rel":
+            out[g] = (height - hm)[:, None]
+    return out
 
 
 def expand_causal(spec: FeatureSpec, base: np.ndarray) -> np.ndarray:
@@ -378,6 +465,8 @@ def build_features(
     base = _base_columns(spec, t.astype(np.int64), gyro, accel, quat, ground)
     if spec.lags_s or spec.ema_tau_s:
         X = expand_causal(spec, base)
+    elif spec.uses_frame:
+        X = base
     else:
         X = base
     return X, spec.names

@@ -293,6 +293,10 @@ class PhaseModel:
 
     def __post_init__(self) -> None:
         r = self.regressor
+        self._trees = None
+        if isinstance(r, dict) and r.get("kind") == "trees":
+            self._post_init_trees(r)
+            return
         try:
             if r["kind"] not in ("linear", "mlp") or r["activation"] not in ("identity", "tanh"):
                 raise ConfigError(
@@ -323,6 +327,21 @@ class PhaseModel:
             raise ConfigError("phase model: the last layer must output the 2 phasor components")
         self._mean, self._scale, self._layers = mean, scale, layers
 
+    def _post_init_trees(self, r: dict) -> None:
+        from vdga.gait._trees import TreeArrays
+
+        n_in = len(self.features.names)
+        if not isinstance(r.get("trees"), dict):
+            raise ConfigError("phase model: a tree model needs its 'trees' arrays")
+        self._trees = TreeArrays.from_dict(r["trees"])
+        self._trees.check_features(n_in)
+        self._mean, self._scale, self._layers = np.zeros(n_in), np.ones(n_in), []
+
+    @property
+    def trees(self):
+        """The tree arrays (:class:`vdga.gait._trees.TreeArrays`) of a tree model, else None."""
+        return self._trees
+
     @classmethod
     def from_regressor(
         cls, regressor: BasePhaseRegressor, features: FeatureSpec, **kw
@@ -346,6 +365,14 @@ class PhaseModel:
         X = np.asarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != self._mean.size:
             raise InputError(f"X must be (N, {self._mean.size}), got {X.shape}")
+        if self._trees is not None:
+            out = np.full((X.shape[0], 2), np.nan)
+            ok = np.all(np.isfinite(X), axis=1)
+            rows = np.flatnonzero(ok)
+            for b0 in range(0, rows.size, 4096):
+                r = rows[b0 : b0 + 4096]
+                out[r] = self._trees.predict(X[r])
+            return out
         return _forward((X - self._mean) / self._scale, self._layers, self.regressor["activation"])
 
     def predict(self, X: np.ndarray) -> np.ndarray:
@@ -406,7 +433,11 @@ def load_model(path: str | Path) -> PhaseModel:
 
 
 def make_regressor(kind: str, **params) -> BasePhaseRegressor:
-    """A regressor by name: ``phasor`` (least squares / ridge) or ``mlp``."""
+    """A regressor by name: ``phasor`` (least squares / ridge), ``mlp`` or ``gbm``."""
+    if kind == "gbm":
+        from vdga.gait._trees import GbmPhasorRegressor
+
+        return GbmPhasorRegressor(**params)
     if kind not in _REGRESSORS:
         raise ConfigError(f"unknown regressor {kind!r}; known: {sorted(_REGRESSORS)}")
     return _REGRESSORS[kind](**params)

@@ -8,6 +8,7 @@ import numpy as np
 
 from vdga._errors import InputError
 from vdga.base import Estimator
+from vdga.gait._frame import FrameState, rotate_one, world_in_sensor
 from vdga.gait._models import PhaseModel
 from vdga.gait._tracker import PhaseTracker
 
@@ -20,6 +21,9 @@ def _up_in_sensor(q: np.ndarray) -> np.ndarray:
     # budget; tests check it against Rotation.from_quat(q).inv().apply([0, 0, 1]).
     x, y, z, w = q
     return np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+
+
+_UP = np.array([0.0, 0.0, 1.0])
 
 
 class OnlinePhaseEstimator(Estimator):
@@ -59,6 +63,8 @@ class OnlinePhaseEstimator(Estimator):
             raise InputError("OnlinePhaseEstimator needs model=PhaseModel (see load_model)")
         spec = self.model.features
         self._groups = spec.groups
+        self._frame = FrameState(spec.frame_settings) if spec.uses_frame else None
+        self._trees = self.model.trees
         self._lags = spec.lag_samples
         self._ema_a = np.asarray(spec.ema_coefs)
         self._nbuf = (max(self._lags) + 1) if self._lags else 1
@@ -105,9 +111,32 @@ class OnlinePhaseEstimator(Estimator):
         return self
 
     def _base(self, gyro, accel, quat) -> np.ndarray | None:
+        fr = self._frame
+        if fr is not None:
+            # Every sample feeds the walk frame, also before the features are complete.
+            R, rms, hmean = fr.R_GS, fr.rms, fr.height_mean
+            fr.push(gyro, accel, self._plane_h)
+            if R is None:
+                return None
         parts = []
         for g in self._groups:
-            if g == "gyro":
+            if g == "gyro_g":
+                parts.append(rotate_one(R, gyro))
+            elif g == "gyro_gn":
+                parts.append(rotate_one(R, gyro) / rms)
+            elif g == "accel_g":
+                parts.append(rotate_one(R, accel))
+            elif g == "gravity_g":
+                parts.append(rotate_one(R, world_in_sensor(quat, _UP)))
+            elif g == "ground_normal_g":
+                if self._plane_nw is None:
+                    return None
+                parts.append(rotate_one(R, world_in_sensor(quat, self._plane_nw)))
+            elif g == "height_rel":
+                if not (math.isfinite(self._plane_h) and math.isfinite(hmean)):
+                    return None
+                parts.append((self._plane_h - hmean,))
+            elif g == "gyro":
                 parts.append(gyro)
             elif g == "accel":
                 parts.append(accel)
@@ -140,7 +169,7 @@ class OnlinePhaseEstimator(Estimator):
         the estimate (``phase_``, ``cadence_hz_``, ``time_to_heel_strike_s_``)."""
         if not hasattr(self, "_buf"):
             self.reset()
-        if quat_xyzw is None and ("gravity" in self._groups or "quat" in self._groups):
+        if quat_xyzw is None and self.model.features.uses_orientation:
             raise InputError("this model needs the IMU orientation (quat_xyzw)")
         x = self._base(gyro_rad_s, accel_m_s2, quat_xyzw)
         if x is None:
@@ -148,7 +177,11 @@ class OnlinePhaseEstimator(Estimator):
         if self._buf is None:
             # History starts at the first complete sample, filled with it (as the batch path).
             self._buf = np.tile(x, (self._nbuf, 1))
-            self._ema = np.tile(x, (self._ema_a.size, 1))
+            # The batch filter's first step (scipy's lfilter settled at the first row):
+            # (1 - a) x + a x, which is x only to the last bit; the same numbers keep a tree
+            # model's comparisons identical online and offline.
+            a = self._ema_a[:, None]
+            self._ema = (1.0 - a) * x + a * x
             self._pos = 0
         else:
             self._pos = (self._pos + 1) % self._nbuf
@@ -165,12 +198,15 @@ class OnlinePhaseEstimator(Estimator):
             f = np.concatenate(feats)
         else:
             f = x
-        h = (f - self._mean) * self._iscale
-        last = len(self._layers) - 1
-        for i, (W, b) in enumerate(self._layers):
-            h = h @ W + b
-            if self._tanh and i < last:
-                h = np.tanh(h)
+        if self._trees is not None:
+            h = self._trees.predict_one(f)
+        else:
+            h = (f - self._mean) * self._iscale
+            last = len(self._layers) - 1
+            for i, (W, b) in enumerate(self._layers):
+                h = h @ W + b
+                if self._tanh and i < last:
+                    h = np.tanh(h)
         c, s = float(h[0]), float(h[1])
         self.raw_phase_ = math.atan2(s, c) / (2.0 * math.pi) % 1.0
         if self._tracker is None:
