@@ -103,7 +103,21 @@ def chain(t, q, gyro, accel, bias):
     return q_c if q_s is None else q_s
 
 
-ISSUE14_WALKS = (("level", 10.0), ("hallway", 60.0))
+# (terrain, seconds, stop every s of walking: 0 = no stops; stops last 2 s)
+ISSUE14_WALKS = (("level", 10.0, 0.0), ("level", 10.0, 3.0), ("hallway", 60.0, 0.0))
+
+
+def _walk_config(terrain: str, dur: float, stop_s: float, seed: int, **imu):
+    from dataclasses import replace
+
+    from vdga.sim import WalkConfig
+
+    c = WalkConfig(terrain=terrain, duration_s=dur, seed=seed)
+    return replace(c, imu=replace(c.imu, **imu), gait=replace(c.gait, stop_every_s=stop_s))
+
+
+def _walk_name(terrain: str, dur: float, stop_s: float) -> str:
+    return f"{dur:g} s {terrain}" + (f" stops/{stop_s:g}s" if stop_s else "")
 ISSUE14_VARIANTS = ("default", "always", "none")
 
 
@@ -113,9 +127,11 @@ def orientation(variant: str, t, q, gyro, accel):
 
     if variant == "none":
         return q, None
-    tb = TiltBiasCorrector(apply="evidence" if variant == "default" else "always").fit(t, q, accel)
+    tb = TiltBiasCorrector(apply="evidence" if variant == "default" else "always").fit(
+        t, q, accel, gyro
+    )
     q_c = tb.correct(t, q)
-    q_s, _ = smooth_if_consistent(t, q_c, gyro)
+    q_s, _ = smooth_if_consistent(t, q_c, gyro, accel_m_s2=accel)
     return (q_c if q_s is None else q_s), tb
 
 
@@ -133,47 +149,45 @@ def _stats(es) -> str:
 
 
 def grid(seeds: int) -> dict:
-    from dataclasses import replace
-
-    from vdga.sim import WalkConfig
-
     out: dict = {}
     print("| IMU | walk | accel bias sd | " + " | ".join(ISSUE14_VARIANTS) + " | applied |")
     print("| --- " * (4 + len(ISSUE14_VARIANTS)) + "|")
     for incl in (0.0, 3.0):
-        for terrain, dur in ISSUE14_WALKS:
+        for terrain, dur, stop_s in ISSUE14_WALKS:
             for ab in (0.0, 0.05, 0.1):
                 es: dict = {v: [] for v in ISSUE14_VARIANTS}
                 applied = 0
                 for seed in range(1, seeds + 1):
-                    c = WalkConfig(terrain=terrain, duration_s=dur, seed=seed)
-                    c = replace(c, imu=replace(c.imu, inclination_bias_deg=incl,
-                                               accel_bias_sd_m_s2=ab))  # fmt: skip
+                    c = _walk_config(terrain, dur, stop_s, seed, inclination_bias_deg=incl,
+                                     accel_bias_sd_m_s2=ab)  # fmt: skip
                     t, q, g, acc, R = sim_imu(c)
                     for v in ISSUE14_VARIANTS:
                         qv, tb = orientation(v, t, q, g, acc)
                         es[v].append(up_err_deg(qv, R))
                         if v == "default":
                             applied += int(tb.applied_)
-                key = f"{incl:g}deg/{terrain}{dur:g}s/ab{ab:g}"
+                key = f"{incl:g}deg/{_walk_name(terrain, dur, stop_s)}/ab{ab:g}"
                 out[key] = {v: {"median": float(np.median(np.concatenate(x))),
                                 "p95": float(np.percentile(np.concatenate(x), 95))}
                             for v, x in es.items()}  # fmt: skip
                 out[key]["applied"] = applied
                 cells = " | ".join(_stats(es[v]) for v in ISSUE14_VARIANTS)
-                print(f"| {incl:g} deg | {dur:g} s {terrain} | {ab:g} | {cells} | {applied}/{seeds} |",
+                print(f"| {incl:g} deg | {_walk_name(terrain, dur, stop_s)} | {ab:g} | {cells} | {applied}/{seeds} |",
                       flush=True)  # fmt: skip
     return out
 
 
 def population(n: int) -> dict:
+    from dataclasses import replace
+
     from vdga.sim import population_walk_configs
 
     out: dict = {}
-    for terrain, dur in ISSUE14_WALKS:
+    for terrain, dur, stop_s in ISSUE14_WALKS:
         per: dict = {v: [] for v in ISSUE14_VARIANTS}
         rows = []
         for person, _, cfg in population_walk_configs(n, duration_s=dur, terrain=terrain):
+            cfg = replace(cfg, gait=replace(cfg.gait, stop_every_s=stop_s))
             t, q, g, acc, R = sim_imu(cfg)
             from vdga.sim import WalkSimulator
 
@@ -189,26 +203,25 @@ def population(n: int) -> dict:
                 if tb is not None and v == "default":
                     row["applied"] = bool(tb.applied_)
             rows.append(row)
-        print(f"population, {n} people, {dur:g} s {terrain}: median / p95 pooled; per-person medians "
+        print(f"population, {n} people, {_walk_name(terrain, dur, stop_s)}: median / p95 pooled; per-person medians "
               "median [worst]")  # fmt: skip
         for v in ISSUE14_VARIANTS:
             meds = [float(np.median(e)) for e in per[v]]
             print(f"  {v:8s} {_stats(per[v])}; {np.median(meds):.2f} [{max(meds):.2f}]")
         for r in rows:
             print("   ", {k: (round(x, 2) if isinstance(x, float) else x) for k, x in r.items()})
-        out[f"{terrain}{dur:g}s"] = rows
+        out[_walk_name(terrain, dur, stop_s)] = rows
     return out
 
 
-def process_walks(work: Path, seeds: int) -> dict:
+def process_walks(work: Path, seeds: int, only: str | None = None) -> dict:
     """End to end: ``vdga process`` on rendered walks, default vs ``tilt_correction: none``."""
     import subprocess
-    from dataclasses import replace
 
     import yaml
 
     from vdga.io import open_recording
-    from vdga.sim import WalkConfig, simulate_walk
+    from vdga.sim import simulate_walk
 
     work.mkdir(parents=True, exist_ok=True)
     exe = Path(sys.executable).with_name("vdga")
@@ -218,13 +231,15 @@ def process_walks(work: Path, seeds: int) -> dict:
     print("| IMU | walk | seed | default | none | applied (estimate +- sd deg) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for incl in (0.0, 3.0):
-        for terrain, dur in ISSUE14_WALKS:
+        for terrain, dur, stop_s in ISSUE14_WALKS:
+            if only and only not in _walk_name(terrain, dur, stop_s):
+                continue
             for seed in range(1, seeds + 1):
-                name = f"{terrain}_{dur:g}s_i{incl:g}_s{seed}"
+                name = f"{terrain}_{dur:g}s{f'_stop{stop_s:g}' if stop_s else ''}_i{incl:g}_s{seed}"
                 bag = work / f"{name}.bag"
                 if not bag.exists():
-                    c = WalkConfig(terrain=terrain, duration_s=dur, seed=seed)
-                    simulate_walk(bag, replace(c, imu=replace(c.imu, inclination_bias_deg=incl)))
+                    simulate_walk(bag, _walk_config(terrain, dur, stop_s, seed,
+                                                    inclination_bias_deg=incl))  # fmt: skip
                 with open_recording(bag) as rec:
                     truth = rec.read_truth()
                 res = {}
@@ -251,7 +266,7 @@ def process_walks(work: Path, seeds: int) -> dict:
                                     "frames": int(ok.sum()),
                                     "tilt_correction": summ.get("tilt_correction")}  # fmt: skip
                 tc = res["default"]["tilt_correction"] or {}
-                print(f"| {incl:g} deg | {dur:g} s {terrain} | {seed} | "
+                print(f"| {incl:g} deg | {_walk_name(terrain, dur, stop_s)} | {seed} | "
                       f"{res['default']['median']:.2f} / {res['default']['p95']:.2f} | "
                       f"{res['none']['median']:.2f} / {res['none']['p95']:.2f} | "
                       f"{tc.get('applied')} ({tc.get('estimate_deg', float('nan')):.2f} +- "
@@ -265,6 +280,7 @@ def main(argv=None) -> int:
     ap.add_argument("--grid", action="store_true", help="issue 14's table, IMU-only")
     ap.add_argument("--population", type=int, default=0, help="N people of the population")
     ap.add_argument("--process", type=Path, help="end to end through vdga process (work dir)")
+    ap.add_argument("--only", help="--process: only the walks whose name contains this")
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per walk")
     ap.add_argument("--terrains", default="level,ramp:6,stairs,hallway")
@@ -277,7 +293,7 @@ def main(argv=None) -> int:
         if a.population:
             res["population"] = population(a.population)
         if a.process:
-            res["process"] = process_walks(a.process, a.seeds)
+            res["process"] = process_walks(a.process, a.seeds, a.only)
         if a.json:
             a.json.write_text(json.dumps(res, indent=2, default=str))
         return 0

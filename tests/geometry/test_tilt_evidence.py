@@ -9,11 +9,12 @@ from scipy.spatial.transform import Rotation
 from vdga.geometry import TiltBiasCorrector, smooth_if_consistent
 
 
-def _walk(terrain, seed, duration_s, inclination_deg):
+def _walk(terrain, seed, duration_s, inclination_deg, stop_every_s=0.0):
     from vdga.sim import WalkConfig, WalkSimulator
 
     c = WalkConfig(terrain=terrain, duration_s=duration_s, seed=seed)
     c = replace(c, imu=replace(c.imu, inclination_bias_deg=inclination_deg))
+    c = replace(c, gait=replace(c.gait, stop_every_s=stop_every_s))
     ws = list(WalkSimulator(c).windows(render=False))
 
     def cat(k):
@@ -63,3 +64,20 @@ def test_biased_imu_short_walk_is_reduced():
     assert tb.applied_ and tb.tilt_rad_.shape[0] == 2
     np.testing.assert_allclose(tb.tilt_rad_[0], tb.tilt_rad_[1], atol=1e-4)
     assert np.median(_up_err_deg(tb.correct(t, q), R)) < 0.5 * np.median(_up_err_deg(q, R))
+
+
+def test_short_walk_with_stops_reads_the_tilt_at_rest():
+    """10 s with a 2 s stop after every 3 s of walking: unbiased -> nothing applied; 3 deg
+    bias -> applied and, through the offline chain (gyro bias from the stops), the world up
+    within p95 < 1.2 deg and less than a quarter of the raw median."""
+    t, q, g, a, R = _walk("level", 3, 10.0, 0.0, stop_every_s=3.0)
+    tb = TiltBiasCorrector().fit(t, q, a, g)
+    assert not tb.applied_
+    change = np.degrees((Rotation.from_quat(tb.correct(t, q)).inv() * Rotation.from_quat(q)).magnitude())
+    assert change.max() < 0.05
+    t, q, g, a, R = _walk("level", 3, 10.0, 3.0, stop_every_s=3.0)
+    tb = TiltBiasCorrector().fit(t, q, a, g)
+    assert tb.applied_
+    q_s, _ = smooth_if_consistent(t, tb.correct(t, q), g, accel_m_s2=a)
+    e, raw = _up_err_deg(q_s, R), _up_err_deg(q, R)
+    assert np.percentile(e, 95) < 1.2 and np.median(e) < 0.25 * np.median(raw)

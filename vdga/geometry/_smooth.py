@@ -33,7 +33,7 @@ from vdga._errors import InputError
 from vdga.base import Estimator, check_is_fitted
 from vdga.conventions import NS_PER_S
 
-__all__ = ["GyroOrientationSmoother", "smooth_if_consistent"]
+__all__ = ["GyroOrientationSmoother", "rest_mask", "smooth_if_consistent"]
 
 # Above this many offsets per side the per-offset loop gives way to the drift-free series.
 _MAX_OFFSETS = 100
@@ -418,6 +418,31 @@ class GyroOrientationSmoother(Estimator):
         return self.quat_xyzw_
 
 
+def rest_mask(accel_m_s2: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Samples where the IMU is at rest (a stop), from the accelerometer alone: (N,) bool.
+
+    Over a centred 0.5 s window the magnitude of the specific force has a standard deviation
+    under 0.3 m/s^2 and a mean within 0.4 m/s^2 of g (walking moves it by several m/s^2 every
+    stride; at rest it is the noise, ~0.1); the runs are then eroded by 0.3 s at each end
+    (shorter runs vanish), so that the samples kept read gravity and the gyro's bias cleanly.
+    """
+    from scipy.ndimage import binary_erosion, uniform_filter1d
+
+    from vdga.conventions import GRAVITY_M_S2
+
+    an = np.linalg.norm(np.asarray(accel_m_s2, dtype=np.float64), axis=1)
+    k = max(3, round(0.5 * rate_hz))
+    mean = uniform_filter1d(an, k, mode="nearest")
+    sd = np.sqrt(np.maximum(uniform_filter1d(an * an, k, mode="nearest") - mean * mean, 0.0))
+    rest = (sd < 0.3) & (np.abs(mean - GRAVITY_M_S2) < 0.4) & np.isfinite(an)
+    r = max(1, round(0.3 * rate_hz))
+    return binary_erosion(rest, structure=np.ones(2 * r + 1, bool), border_value=0)
+
+
+# Rest needed before the gyro's bias is read off the stops instead of fitted, seconds.
+_MIN_REST_S = 1.0
+
+
 def smooth_if_consistent(
     stamp_ns: np.ndarray,
     quat_xyzw: np.ndarray,
@@ -425,6 +450,7 @@ def smooth_if_consistent(
     *,
     window_s: float = 20.0,
     max_median_change_deg: float = 1.5,
+    accel_m_s2: np.ndarray | None = None,
 ) -> tuple[np.ndarray | None, float]:
     """Long-window gyro-aided smoothing, kept only when the gyro agrees with the orientation.
 
@@ -446,6 +472,13 @@ def smooth_if_consistent(
         Smoothing window, seconds (centred; offline use).
     max_median_change_deg : float
         Consistency limit, degrees.
+    accel_m_s2 : ndarray, shape (N, 3), optional
+        Specific force in S, same rows. When it shows >= 1 s of rest (stops,
+        :func:`rest_mask`), the gyro's bias is the mean gyro at rest and is subtracted
+        instead of fitted: the fit makes the fused orientation's drift-free series constant,
+        so it absorbs a drifting tilt bias as a gyro bias (on 10 s walks with stops and a
+        3 deg bias the smoothed orientation kept 0.3-1.4 deg RMS of tilt variation; read off
+        the stops, 0.5 mrad/s from the truth).
 
     Returns
     -------
@@ -455,8 +488,18 @@ def smooth_if_consistent(
     change_deg : float
         Median angle between smoothed and given orientation, degrees (NaN if none).
     """
-    q_s = GyroOrientationSmoother(window_s=window_s, gyro_bias="fit").smooth(
-        stamp_ns, quat_xyzw, gyro_rad_s
+    gyro = np.asarray(gyro_rad_s, dtype=np.float64)
+    mode = "fit"
+    if accel_m_s2 is not None:
+        t = np.asarray(stamp_ns)
+        if t.size > 10 and np.all(np.diff(t) > 0) and np.shape(accel_m_s2) == gyro.shape:
+            rate = NS_PER_S / float(np.median(np.diff(t)))
+            rest = rest_mask(accel_m_s2, rate) & np.all(np.isfinite(gyro), axis=1)
+            if rest.sum() >= _MIN_REST_S * rate:
+                gyro = gyro - gyro[rest].mean(axis=0)
+                mode = "none"
+    q_s = GyroOrientationSmoother(window_s=window_s, gyro_bias=mode).smooth(
+        stamp_ns, quat_xyzw, gyro
     )
     quat_xyzw = np.asarray(quat_xyzw, dtype=np.float64)
     good = np.all(np.isfinite(q_s), axis=1) & np.all(np.isfinite(quat_xyzw), axis=1)

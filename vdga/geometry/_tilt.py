@@ -464,7 +464,7 @@ class TiltBiasCorrector(Estimator):
         a = None
         if accel_m_s2 is not None:
             a = np.asarray(accel_m_s2, dtype=np.float64)
-            if a.shape != (t.size, 3):
+            if a.ndim != 2 or a.shape[0] != t.size or a.shape[1] not in (3, 6):
                 raise InputError(f"need accelerations (N, 3) with N = {t.size}, got {a.shape}")
             ok &= np.all(np.isfinite(a), axis=1)
         if ok.all() and t.size and np.all(np.diff(t) > 0):
@@ -641,6 +641,30 @@ class TiltBiasCorrector(Estimator):
                 share = 1.0
         return float(data), float(np.sqrt(share) * self.accel_bias_sd_m_s2 / g)
 
+    def _rest_tilt(self, t_s, q, a, rest):
+        """One constant tilt from the rest samples (stops) of a short series: knots (2,),
+        tilt (2, 2) rad, bias (3,) (zeros: not observable here). Its uncertainty (for
+        :meth:`_decide`): the spread of the stops' own tilts over sqrt(stops) (or of the rest
+        samples over sqrt(their 0.1 s blocks) with one stop), and the accelerometer-bias
+        confound in full (the shank stands alike at every stop)."""
+        g = GRAVITY_M_S2
+        idx = np.flatnonzero(rest)
+        f = Rotation.from_quat(q[idx]).apply(a[idx])
+        th = np.column_stack([-f[:, 1], f[:, 0]]) / g  # theta_x, theta_y per rest sample
+        run = np.concatenate([[0], np.cumsum(np.diff(idx) > 1)])
+        n_runs = int(run[-1]) + 1
+        if n_runs >= 2:
+            per = np.array([th[run == k].mean(axis=0) for k in range(n_runs)])
+            data = float(np.sqrt(np.mean(np.var(per, axis=0, ddof=1))) / np.sqrt(n_runs))
+        else:
+            n_eff = max(1.0, idx.size / 10.0)
+            data = float(np.sqrt(np.mean(np.var(th, axis=0))) / np.sqrt(n_eff))
+        conf = 0.0 if self.accel_bias_m_s2 is not None else self.accel_bias_sd_m_s2 / g
+        self._evidence = (data, float(conf))
+        self._residual_rms = data * g
+        mean = th.mean(axis=0)
+        return np.array([t_s[0], t_s[-1]]), np.vstack([mean, mean]), np.zeros(3)
+
     def _decide(self, th: np.ndarray) -> dict:
         """Whether the fitted tilt ``th`` (K, 2) rad is supported by the fit's evidence
         (``self._evidence`` of the same :meth:`_solve`), and the numbers behind it."""
@@ -677,7 +701,7 @@ class TiltBiasCorrector(Estimator):
             "residual_deg": float(np.degrees(resid)),
         }
 
-    def fit(self, stamp_ns, quat_xyzw, accel_m_s2) -> TiltBiasCorrector:
+    def fit(self, stamp_ns, quat_xyzw, accel_m_s2, gyro_rad_s=None) -> TiltBiasCorrector:
         """Estimate the tilt bias from a whole IMU series.
 
         Parameters
@@ -688,13 +712,30 @@ class TiltBiasCorrector(Estimator):
             Measured orientation ``R_WS`` (S into W, ENU), (x, y, z, w).
         accel_m_s2 : ndarray, shape (N, 3)
             Specific force in S, m/s^2 (+g up at rest).
+        gyro_rad_s : ndarray, shape (N, 3), optional
+            Angular velocity in S, same rows. Used on a short series with stops (< 4 knot
+            intervals, >= 1 s at rest): the tilt is then read at the stops off the
+            gyro-smoothed orientation (:func:`vdga.geometry.smooth_if_consistent`, the gyro's
+            bias from the stops), which is the fused orientation's tilt averaged over the
+            walk, i.e. what remains after the same smoothing of the corrected orientation
+            (the smoother commutes with a constant rotation). Without it the raw
+            orientation at the stops is used (its tilt at those instants only).
 
         Returns
         -------
         self
         """
         self._check_settings()
-        t, q, a = self._clean(stamp_ns, quat_xyzw, accel_m_s2)
+        if gyro_rad_s is not None:
+            g_in = np.asarray(gyro_rad_s, dtype=np.float64)
+            a_in = np.asarray(accel_m_s2, dtype=np.float64)
+            if g_in.shape != a_in.shape:
+                raise InputError(f"need gyro rates of the accelerations' shape {a_in.shape}, got {g_in.shape}")
+            t, q, ag = self._clean(stamp_ns, quat_xyzw, np.concatenate([a_in, g_in], axis=1))
+            a, gyro = ag[:, :3], ag[:, 3:]
+        else:
+            t, q, a = self._clean(stamp_ns, quat_xyzw, accel_m_s2)
+            gyro = None
         if t.size < 10:
             raise InputError(f"need at least 10 finite IMU samples, got {t.size}")
         t_s = (t - t[0]) / NS_PER_S
@@ -706,8 +747,29 @@ class TiltBiasCorrector(Estimator):
         known = self._known_bias()
         if known is not None:
             a = a - known
+        rest = None
+        if not self.causal and t_s[-1] < _MIN_VARYING_INTERVALS * self.knot_spacing_s:
+            from vdga.geometry._smooth import _MIN_REST_S, rest_mask
+
+            rest = rest_mask(a, fs)
+            if rest.sum() < _MIN_REST_S * fs:
+                rest = None
+        if rest is not None:
+            # A short walk with stops: at rest the accelerometer reads gravity itself, so the
+            # tilt is the horizontal part of R_WS_meas a_S there (plus the accelerometer's
+            # bias), free of the walk's accelerations; the stride-averaged fit is disturbed
+            # by each stop's deceleration and restart (~1 m/s^2 inside its low-pass).
+            q_ref = q
+            if gyro is not None and np.all(np.isfinite(gyro)):
+                from vdga.geometry._smooth import smooth_if_consistent
+
+                q_s, _ = smooth_if_consistent(t, q, gyro, accel_m_s2=a)
+                if q_s is not None and np.all(np.isfinite(q_s)):
+                    q_ref = q_s
+            knots, theta, b = self._rest_tilt(t_s, q_ref, a, rest)
         if not self.causal:
-            knots, theta, b = self._solve(t_s, q, a, fs, np.zeros(3))
+            if rest is None:
+                knots, theta, b = self._solve(t_s, q, a, fs, np.zeros(3))
             self.knot_ns_ = t[0] + np.round(knots * NS_PER_S).astype(np.int64)
             self.tilt_rad_ = theta
         else:

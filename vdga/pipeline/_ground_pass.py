@@ -153,10 +153,10 @@ def imu_orientation_series(
     if tilt_correction and t.size >= 2 and t[-1] - t[0] >= 4 * NS_PER_S:
         from vdga.geometry import TiltBiasCorrector, smooth_if_consistent
 
-        tilt = TiltBiasCorrector(accel_bias_m_s2=accel_bias_m_s2).fit(t, q, accel_m_s2)
+        tilt = TiltBiasCorrector(accel_bias_m_s2=accel_bias_m_s2).fit(t, q, accel_m_s2, gyro_rad_s)
         q = tilt.correct(t, q)
         # The same offline chain as `vdga process` (pipeline.orientation_smoothing).
-        q_s, _ = smooth_if_consistent(t, q, gyro_rad_s)
+        q_s, _ = smooth_if_consistent(t, q, gyro_rad_s, accel_m_s2=accel_m_s2)
         if q_s is not None:
             good = np.all(np.isfinite(q_s), axis=1)
             t, q = t[good], q_s[good]

@@ -817,7 +817,7 @@ class _Run:
         try:
             corr = TiltBiasCorrector(
                 causal=mode == "causal", accel_bias_m_s2=self.config.pipeline.accel_bias_m_s2
-            ).fit(imu["t"], imu["quat"], imu["accel"])
+            ).fit(imu["t"], imu["quat"], imu["accel"], imu["gyro"])
         except InputError as exc:
             self._segment_skip(seg, "tilt correction", str(exc))
             return
@@ -836,7 +836,9 @@ class _Run:
                     for i in range(0, q_c.shape[0], _SERIES_BLOCK):  # row by row: in blocks
                         sl = slice(i, i + _SERIES_BLOCK)
                         q_c[sl] = corr.correct(imu["t"][sl], imu["quat"][sl])
-                    q_s, change = smooth_if_consistent(imu["t"], q_c, imu["gyro"])
+                    q_s, change = smooth_if_consistent(
+                        imu["t"], q_c, imu["gyro"], accel_m_s2=imu["accel"]
+                    )
                     del q_c
                 except InputError as exc:
                     q_s, change = None, float("nan")
