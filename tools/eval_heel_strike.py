@@ -17,6 +17,12 @@ misses / false alarms when there are any. Columns:
 
     .venv/bin/python tools/eval_heel_strike.py                 # 3 seeds x 30 s, ~1 min
     .venv/bin/python tools/eval_heel_strike.py --seeds 5 --duration 60 --json hs.json
+    .venv/bin/python tools/eval_heel_strike.py --population 20   # per person of vdga.sim's population
+
+``--population N``: N people of the simulated population (their own FSR: rise 2-30 ms,
+loaded level, plateau sag, preload, fall time, noise, heel-lift phase; and their own gait),
+one row per person: the FSR's rise time, onset (2.1 V and ``auto``) and crossing errors, and
+the IMU fallback's.
 """
 
 from __future__ import annotations
@@ -72,6 +78,47 @@ def columns():
     }
 
 
+def population(n: int, duration_s: float) -> list[dict]:
+    from vdga.gait import HeelStrikeDetector, evaluate_strike_timing
+    from vdga.gait._heel_strike import ImuHeelStrikeDetector
+    from vdga.sim import population_walk_configs, simulate_imu_walk
+
+    rows = []
+    print("| person | group | FSR rise ms | onset 2.1 V | onset auto | crossing 2.1 V | imu |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for person, _, cfg in population_walk_configs(n, duration_s=duration_s):
+        w = simulate_imu_walk(cfg)
+        t = w.imu_stamp_ns
+        truth = cfg.start_time_ns + np.rint(w.heel_strike_s * 1e9).astype(np.int64)
+        truth = truth[truth < t[-1] - 50_000_000]  # a contact in the last 50 ms: no rise seen
+        row = {"subject": int(getattr(person, "subject", len(rows))),
+               "group": str(getattr(person, "group", "")),
+               "rise_ms": 1e3 * float(cfg.fsr.rise_time_s)}  # fmt: skip
+        v, g, acc = w.voltage_v, w.gyro_rad_s, w.accel_m_s2
+        dets = {
+            "onset_2.1": HeelStrikeDetector().detect(t, v).heel_strikes_ns_,
+            "onset_auto": HeelStrikeDetector(threshold_v="auto").detect(t, v).heel_strikes_ns_,
+            "crossing_2.1": HeelStrikeDetector(timing="crossing").detect(t, v).heel_strikes_ns_,
+            "imu": ImuHeelStrikeDetector().detect(t, g, acc).heel_strikes_ns_,
+        }
+        cells = []
+        for name, det in dets.items():
+            r = evaluate_strike_timing(det, truth)
+            row[name] = r
+            c = f"{r.get('median_abs_ms', float('nan')):.1f}"
+            if r.get("n_missed", 0) or r.get("n_false", 0):
+                c += f" m{r.get('n_missed', 0)} f{r.get('n_false', 0)}"
+            cells.append(c)
+        rows.append(row)
+        print(f"| {row['subject']} | {row['group']} | {row['rise_ms']:.1f} | " + " | ".join(cells)
+              + " |", flush=True)  # fmt: skip
+    for name in ("onset_2.1", "onset_auto", "crossing_2.1", "imu"):
+        med = [r[name].get("median_abs_ms", np.nan) for r in rows]
+        print(f"{name}: per-person median |error| ms: median {np.nanmedian(med):.1f}, worst "
+              f"{np.nanmax(med):.1f}")  # fmt: skip
+    return rows
+
+
 def main(argv=None) -> int:
     from vdga.gait import evaluate_strike_timing
 
@@ -80,7 +127,13 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=30.0, help="seconds per walk")
     ap.add_argument("--terrain", default="level")
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--population", type=int, default=0, help="N people of the population")
     a = ap.parse_args(argv)
+    if a.population:
+        rows = population(a.population, a.duration)
+        if a.json:
+            a.json.write_text(json.dumps(rows, indent=2, default=str))
+        return 0
     cols = columns()
     res: dict = {}
     cache: dict = {}
