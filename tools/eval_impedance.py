@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vdga.datasets import load_gatk_gait, load_reklab_ankle
 from vdga.impedance import (
     EnsembleTimeVaryingImpedance,
     ForcePlateInertia,
@@ -136,9 +137,8 @@ def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
         path = DATA / f"{name}.npz"
         if not path.exists():
             return []
-        with np.load(path, allow_pickle=False) as d:
-            q, tq, t = d["position_rad"], d["torque_nm"], d["t"]
-        rate = 1.0 / float(np.median(np.diff(t)))
+        r = load_reklab_ankle(name, SHARED)
+        q, tq, rate = r.position_rad, r.torque_nm, r.rate_hz
         row = {"record": name, "readme": README[name]}
         for label, est in (("parametric", SecondOrderImpedance()),
                            ("parametric_outlier2.5", SecondOrderImpedance(outlier_sd=2.5)),
@@ -160,15 +160,12 @@ def real(window_s: float = 2.0, overlap: float = 0.25) -> list[dict]:
 def walking() -> list[dict]:
     if not (GATK / "refresults.mat").exists():
         return []
-    from scipy.io import loadmat
-
-    ref = loadmat(GATK / "refresults.mat")["refresults"]
-    raw = np.loadtxt(GATK / "rawdata.txt", comments="%")
-    angle, moment = ref[:, 2], ref[:, 8]  # rad, N m/kg, plantarflexion positive
+    g = load_gatk_gait(SHARED)
+    angle, moment = g.ankle_angle_rad, g.ankle_moment_nm_per_kg  # plantarflexion positive
     rows = []
-    for s in controlled_dorsiflexion(angle, raw[:, 14] > 20.0):
+    for s in controlled_dorsiflexion(angle, g.stance):  # FP2 Fy > 20 N
         qs = quasi_stiffness(angle[s], moment[s])
-        rows.append({"t0_s": float(raw[s.start, 0]), "t1_s": float(raw[s.stop - 1, 0]),
+        rows.append({"t0_s": float(g.time_s[s.start]), "t1_s": float(g.time_s[s.stop - 1]),
                      "quasi_stiffness_nm_per_rad_kg": -qs.slope_nm_per_rad, "r2": qs.r2,
                      "dorsiflexion_deg": float(np.rad2deg(np.ptp(angle[s])))})  # fmt: skip
     return rows

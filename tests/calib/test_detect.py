@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -100,15 +99,14 @@ def test_bouguet_real_images_detection_and_intrinsics():
     folder = DATA / "bouguet_left"
     if not folder.is_dir():
         pytest.skip("shared data bouguet_left absent")
-    import cv2
+    from vdga.datasets import load_bouguet_left
 
-    target = CheckerboardTarget(cols=9, rows=6, col_spacing_m=0.03, row_spacing_m=0.03)
-    files = sorted(folder.glob("left*.jpg"))
+    bou = load_bouguet_left(DATA)
+    target = bou.target  # 9 x 6 inner corners, 30 mm
     corners = []
-    for f in files:
-        img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+    for name, img in zip(bou.names, bou.images, strict=True):
         c = detect_checkerboard(img, target)
-        assert c is not None, f.name
+        assert c is not None, name
         corners.append(c)
     assert len(corners) == 13
     cam, rms = calibrate_intrinsics(corners, target, 640, 480)
@@ -119,20 +117,17 @@ def test_bouguet_real_images_detection_and_intrinsics():
     assert abs(cam.dist[0] - (-0.288)) < 0.02
     # Board planes against Bouguet's per-image poses (reference.json): normal direction and
     # camera-to-plane distance (his board axes differ from OpenCV's corner order).
-    ref = json.loads((folder / "reference.json").read_text())
-    ext = ref["bouguet_left_individual_calibration"]["extrinsics_T_cam_board_mm"]
     poses = estimate_board_poses(np.arange(13), corners, cam, target, max_jump_deg=None)
     assert len(poses) == 13
     n_ours = poses.R_cam_board.as_matrix()[:, :, 2]
     d_ours = np.abs(np.sum(n_ours * poses.t_cam_board_m, axis=1))
-    for i, f in enumerate(files):
-        key = str(14 if f.stem == "left15" else int(f.stem[4:]))
-        T = np.asarray(ext[key])
+    for i, (name, k) in enumerate(zip(bou.names, bou.bouguet_index, strict=True)):
+        T = bou.T_cam_board_mm[k]  # left15.jpg is his image 14
         n_ref = T[:3, 2]
         angle = np.degrees(np.arccos(min(abs(n_ref @ n_ours[i]), 1.0)))
         d_ref = abs(n_ref @ T[:3, 3]) / 1000.0
-        assert angle < 1.0, (f.name, angle)
-        assert abs(d_ours[i] / d_ref - 1) < 0.025, (f.name, d_ours[i], d_ref)
+        assert angle < 1.0, (name, angle)
+        assert abs(d_ours[i] / d_ref - 1) < 0.025, (name, d_ours[i], d_ref)
 
 
 def test_sb_fallback_on_a_blurred_board(normal_seq):

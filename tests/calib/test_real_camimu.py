@@ -20,20 +20,11 @@ DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "alzuhir
 def _load():
     if not (DATA / "orient.mat").is_file():
         pytest.skip("shared data alzuhiri_camimu absent")
-    from scipy.io import loadmat
+    from vdga.datasets import load_alzuhiri_camimu
 
-    d = loadmat(DATA / "orient.mat")
-    rv, tv = d["rvecs"][:, :, 0], d["tvecs"][:, :, 0] / 100.0  # cm -> m
-    R_cl = Rotation.from_rotvec(rv)
-    t_cam = np.arange(len(rv)) / 15.0
-    rows = [
-        ln.split(",") for ln in (DATA / "imucam_log_final_cal.csv").read_text().splitlines()[1:]
-    ]
-    hms = np.array([[int(x) for x in r[0].split(":")] for r in rows])
-    t_imu = hms @ [3600, 60, 1] + np.array([int(r[1]) for r in rows]) * 1e-9
-    t_imu = t_imu - t_imu[0]
-    gyro = np.radians(np.array([[float(x) for x in r[2:5]] for r in rows]))
-    return t_cam, R_cl, tv, t_imu, gyro
+    log = load_alzuhiri_camimu(DATA)
+    t_imu = (log.imu_stamp_ns - log.imu_stamp_ns[0]) * 1e-9
+    return log.cam_time_s, log.R_cam_board, log.t_cam_board_m, t_imu, log.gyro_rad_s
 
 
 def test_time_offset_and_rotation_start_on_real_data():

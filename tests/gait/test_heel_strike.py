@@ -121,9 +121,10 @@ def test_real_vertical_grf_gatk():
     path = DATA / "gatk_gait" / "example_vertical_grf.csv"
     if not path.exists():
         pytest.skip("gatk_gait data not available")
-    data = np.loadtxt(path, delimiter=",")
-    t_ns = np.rint(data[:, 0] * 1e9).astype(np.int64)
-    force_n = data[:, 1]
+    from vdga.datasets import load_gatk_gait
+
+    g = load_gatk_gait(DATA)
+    t_ns, force_n = g.grf_stamp_ns, g.grf_vertical_n
     # The README's count with a 50 N threshold: 46 strikes, first at 534.624 s, 1.201 s strides.
     det = HeelStrikeDetector(threshold_v=50.0, hysteresis_v=10.0).detect(t_ns, force_n)
     hs = det.heel_strikes_ns_ / 1e9

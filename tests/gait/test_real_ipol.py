@@ -1,27 +1,23 @@
 """Phase labels from hand-checked heel strikes and phase models on real foot-IMU walks."""
 
-import json
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vdga.datasets import load_ipol_gait
 from vdga.gait import GaitWalk, PhasorRegressor, fit_phase_model, label_walk, run_protocol
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ipol_gait" / "GaitData"
 
 
 def _walk(code: str) -> GaitWalk:
-    a = np.loadtxt(DATA / f"{code}_rf.txt", skiprows=2)
-    meta = json.loads((DATA / f"{code}.json").read_text())
-    start, end = meta["TrialBoundaries"]
-    t_ns = np.arange(a.shape[0], dtype=np.int64) * 10_000_000
-    strikes = t_ns[[ev[1] for ev in meta["RightFootEvents"]]]
-    sl = slice(start, end)
+    t = load_ipol_gait(code, "right", DATA.parents[1])  # packet time, hand-checked events
+    sl = t.walking()
     return GaitWalk(
-        code, t_ns[sl], a[sl, 4:7], a[sl, 1:4], None, np.zeros(0, np.int64), np.zeros(0),
-        heel_strike_ns=strikes,
+        code, t.stamp_ns[sl], t.gyro_rad_s[sl], t.accel_m_s2[sl], None, np.zeros(0, np.int64),
+        np.zeros(0), heel_strike_ns=t.heel_strike_ns,
     )  # fmt: skip
 
 

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
-from vdga.geometry import PinholeCamera
+from vdga.datasets import load_slambook2_rgbd, load_tum_depth
 from vdga.ground import GroundConfig, NormalRansacGround
 
 DATA = __import__("pathlib").Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
@@ -32,11 +31,10 @@ ROOM = dict(
 UPRIGHT = np.array([0.0, 1.0, 0.0])
 
 
-def _imread(path):
-    cv2 = pytest.importorskip("cv2")
-    if not path.exists():
-        pytest.skip(f"{path} not available")
-    return cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+def _need(name):
+    if not (DATA / name).is_dir():
+        pytest.skip(f"{name} not available")
+    return DATA
 
 
 def _angle(a, b):
@@ -46,10 +44,9 @@ def _angle(a, b):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_tum_kinect_floor(seed):
-    depth = _imread(DATA / "tum_depth" / "TUM_depth.png")
-    assert depth.dtype == np.uint16
-    cam = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5)
-    cfg = GroundConfig(depth_units_per_m=5000.0, **ROOM)
+    tum = load_tum_depth(_need("tum_depth"))
+    depth, cam = tum.depth_raw[0], tum.camera  # uint16, 5000 per m; 525/525/319.5/239.5
+    cfg = GroundConfig(depth_units_per_m=tum.depth_units_per_m, **ROOM)
     p = (
         NormalRansacGround(config=cfg, random_state=seed)
         .estimate(depth, cam, gravity_c=UPRIGHT)
@@ -70,21 +67,18 @@ _SLAM = {
 
 
 def test_slambook2_floor_not_table_and_consistent_in_world():
-    cam = PinholeCamera(640, 480, 518.0, 519.0, 325.5, 253.5)
-    pose_file = DATA / "slambook2_rgbd" / "pose.txt"
-    if not pose_file.exists():
-        pytest.skip("slambook2_rgbd not available")
-    poses = np.loadtxt(pose_file)
+    slam = load_slambook2_rgbd(_need("slambook2_rgbd"))
+    cam = slam.camera  # joinMap.cpp: 518, 519, 325.5, 253.5
     est = NormalRansacGround(config=GroundConfig(**ROOM), random_state=0)
     n_w = []
     for i, (n_ref, h_ref) in _SLAM.items():
-        depth = _imread(DATA / "slambook2_rgbd" / "depth" / f"{i}.pgm")
+        depth = slam.depth_raw[i - 1]
         est.reset()
         p = est.estimate(depth, cam, gravity_c=UPRIGHT).plane_
         assert p.ok
         assert _angle(p.normal_c, n_ref) < 2.0, i
         assert abs(p.height_m - h_ref) < 0.06, i  # the table top is 0.77 m higher
-        n_w.append(Rotation.from_quat(poses[i - 1, 3:]).apply(p.normal_c))
+        n_w.append(slam.T_world_cam[i - 1, :3, :3] @ p.normal_c)
     n_w = np.asarray(n_w)
     worst = max(_angle(a, b) for a in n_w for b in n_w)
     assert worst < 3.0  # README: its own fits agree within 2.15 deg through the poses

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
+from vdga.datasets import load_reklab_ankle
 from vdga.impedance import IrfImpedance, SecondOrderImpedance
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "reklab_ankle"
@@ -20,9 +20,8 @@ def _load(name):
     path = DATA / f"{name}.npz"
     if not path.exists():
         pytest.skip(f"reklab_ankle data not present at {DATA}")
-    with np.load(path, allow_pickle=False) as d:
-        t = d["t"]
-        return d["position_rad"], d["torque_nm"], 1.0 / float(np.median(np.diff(t)))
+    r = load_reklab_ankle(name, DATA.parent)
+    return r.position_rad, r.torque_nm, r.rate_hz
 
 
 @pytest.mark.parametrize("name", list(README_K))

@@ -21,9 +21,9 @@ T0 = 1_305_031_102_175_304_000  # a TUM-like epoch stamp
 def tum_depth_raw():
     if not PNG.is_file():
         pytest.skip("shared TUM depth frame not available")
-    import cv2
+    from vdga.datasets import load_tum_depth
 
-    raw = cv2.imread(str(PNG), cv2.IMREAD_UNCHANGED)
+    raw = load_tum_depth(DATA).depth_raw[0]
     assert raw.dtype == np.uint16 and raw.shape == (480, 640)
     return raw  # value / 5000 = metres, 0 = no data
 
