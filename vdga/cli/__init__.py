@@ -43,6 +43,7 @@ def _register() -> None:
     from vdga.cli import (
         _bench,
         _calibrate,
+        _convert,
         _gait,
         _ground,
         _impedance,
@@ -53,7 +54,7 @@ def _register() -> None:
         _view,
     )
 
-    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench, _impedance, _map):
+    for mod in (_info, _simulate, _process, _ground, _gait, _calibrate, _view, _bench, _impedance, _map, _convert):
         mod.register(app)
 
 

@@ -146,8 +146,10 @@ def load_walk(
     import numpy as np
 
     from vdga._errors import InputError
+    from vdga.datasets import read_heel_strike_events
     from vdga.gait import GaitWalk
     from vdga.io import find_sidecar_mount, open_recording, read_mount
+    from vdga.records import StreamKind
 
     mount = None
     if ground != "none":
@@ -164,7 +166,12 @@ def load_walk(
             from vdga._log import logger
 
             logger.warning("%s: dropping %d non-finite IMU samples", rec_path, int((~fin).sum()))
-        t_fsr, v_fsr = rec.read_heel_pressure()
+        # Without an FSR, a converted data set's reference strikes label the phase.
+        events = None if rec.has(StreamKind.HEEL_PRESSURE) else read_heel_strike_events(rec)
+        if events is None:
+            t_fsr, v_fsr = rec.read_heel_pressure()
+        else:
+            t_fsr, v_fsr = np.zeros(0, np.int64), np.zeros(0)
         truth = rec.read_truth()
         g = None
         if ground == "depth":
@@ -193,6 +200,7 @@ def load_walk(
         ground=g,
         truth_phase=truth_phase,
         truth_heel_strike_ns=truth.heel_strike_ns,
+        heel_strike_ns=events,
     )
 
 

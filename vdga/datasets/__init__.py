@@ -18,6 +18,14 @@ from vdga.datasets._calib import (
     load_bouguet_left,
 )
 from vdga.datasets._common import SOURCES, DatasetError, shared_data_dir, source_dir
+from vdga.datasets._convert import (
+    CONVERTIBLE,
+    EVENT_HEEL_STRIKE_TOPIC,
+    EVENT_TOE_OFF_TOPIC,
+    convert_source,
+    poses_sidecar_path,
+    read_heel_strike_events,
+)
 from vdga.datasets._motion import (
     IPOL_TRIALS,
     REKLAB_RECORDS,
@@ -32,6 +40,9 @@ from vdga.datasets._rgbd import RgbdFrames, load_slambook2_rgbd, load_tum_depth
 from vdga.datasets._tum import read_tum_trajectory, write_tum_trajectory
 
 __all__ = [
+    "CONVERTIBLE",
+    "EVENT_HEEL_STRIKE_TOPIC",
+    "EVENT_TOE_OFF_TOPIC",
     "IPOL_TRIALS",
     "REKLAB_RECORDS",
     "SOURCES",
@@ -42,6 +53,7 @@ __all__ = [
     "GatkGait",
     "IpolTrial",
     "RgbdFrames",
+    "convert_source",
     "load_alzuhiri_camimu",
     "load_bouguet_left",
     "load_gatk_gait",
@@ -49,6 +61,8 @@ __all__ = [
     "load_reklab_ankle",
     "load_slambook2_rgbd",
     "load_tum_depth",
+    "poses_sidecar_path",
+    "read_heel_strike_events",
     "read_tum_trajectory",
     "shared_data_dir",
     "source_dir",

@@ -315,6 +315,11 @@ class RecordingWriter:
         msg = self._msg("std_msgs/msg/Float32", data=float(voltage_v))
         self._write(self.topics.heel_pressure, MSGTYPES[StreamKind.HEEL_PRESSURE], msg, stamp_ns)
 
+    def write_event(self, topic: str, stamp_ns: int) -> None:
+        """One event on ``topic``: ``std_msgs/Header`` whose stamp is its instant (e.g. a
+        data set's reference heel strikes on ``/events/heel_strike``)."""
+        self._write(topic, "std_msgs/msg/Header", self._header(topic, stamp_ns, ""), stamp_ns)
+
     # -- ground truth --------------------------------------------------------------------------
     def _pose(self, key: str, stamp_ns: int, T: np.ndarray) -> None:
         T = np.asarray(T, dtype=np.float64)

@@ -170,7 +170,7 @@ class GaitStage:
                 if strikes.size < 2:
                     run.skip("phase labels: fewer than 2 heel strikes")
         else:
-            run.skip("phase labels and heel strikes: no FSR")
+            self._reference_strikes()
         if run.imu is not None:
             self.rows = "imu"
         elif run.fsr is not None:
@@ -204,6 +204,25 @@ class GaitStage:
 
         self.model = PhaseModels(run, self)
         self._table = CsvTable(run.work / "gait.csv", GAIT_COLUMNS)
+
+    def _reference_strikes(self) -> None:
+        """Without an FSR: a data set's reference heel strikes (``/events/heel_strike``,
+        e.g. hand-checked events of a converted recording) as the strikes, when present."""
+        from vdga.datasets import EVENT_HEEL_STRIKE_TOPIC, read_heel_strike_events
+        from vdga.io import open_recording
+
+        run = self.run
+        with open_recording(run.recording, topics=run.config.topics) as rec:
+            events = read_heel_strike_events(rec)
+        if events is None:
+            run.skip("phase labels and heel strikes: no FSR")
+            return
+        self.strikes = events
+        self.summary["heel_strikes"] = int(events.size)
+        self.summary["heel_strike_source"] = EVENT_HEEL_STRIKE_TOPIC
+        run.notes.append(f"heel strikes from {EVENT_HEEL_STRIKE_TOPIC} (no FSR)")
+        if events.size < 2:
+            run.skip("phase labels: fewer than 2 heel strikes")
 
     @property
     def labelling(self) -> bool:
