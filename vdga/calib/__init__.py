@@ -23,6 +23,11 @@ from vdga.calib._detect import (
     detect_checkerboard,
     estimate_board_poses,
 )
+from vdga.calib._external import (
+    board_poses_from_trajectory,
+    calibrate_from_poses,
+    repeatability_over_halves,
+)
 from vdga.calib._pipeline import (
     BoardDetections,
     MountCalibrationResult,
@@ -44,6 +49,8 @@ __all__ = [
     "MountCalibrationResult",
     "MountCalibrator",
     "align_rates",
+    "board_poses_from_trajectory",
+    "calibrate_from_poses",
     "calibrate_intrinsics",
     "calibrate_mount",
     "detect_checkerboard",
@@ -51,5 +58,6 @@ __all__ = [
     "estimate_board_poses",
     "estimate_time_offset",
     "plot_prediction",
+    "repeatability_over_halves",
     "write_report",
 ]

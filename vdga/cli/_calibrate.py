@@ -109,8 +109,8 @@ def register(app: typer.Typer) -> None:
         rec: Path = typer.Argument(  # noqa: B008
             ..., help="Calibration recording (intensity images + IMU)."
         ),
-        target: Path = typer.Option(  # noqa: B008
-            ..., "--target", help="Kalibr checkerboard target YAML."
+        target: Path | None = typer.Option(  # noqa: B008
+            None, "--target", help="Kalibr checkerboard target YAML (not with --poses)."
         ),
         out: Path = typer.Option(  # noqa: B008
             ..., "-o", "--out", help="Output mount: Kalibr camchain-imucam.yaml."
@@ -139,6 +139,12 @@ def register(app: typer.Typer) -> None:
         topic: list[str] = typer.Option(  # noqa: B008
             [], "--topic", metavar="KIND=/NAME", help="Remap a stream, e.g. intensity=/amplitude."
         ),
+        poses: Path | None = typer.Option(  # noqa: B008
+            None,
+            "--poses",
+            help="External camera poses (TUM: t tx ty tz qx qy qz qw, T_world_cam, camera "
+            "clock) instead of board images; prints the halves' repeatability too.",
+        ),
     ) -> None:
         """Camera-IMU rotation, lever arm and time offset from a checkerboard sequence.
 
@@ -148,7 +154,19 @@ def register(app: typer.Typer) -> None:
         are reported as unidentified (the lever arm then stays at its prior) with a warning.
 
         Example: vdga calibrate calib.bag --target calibration/targets/checkerboard_5x6_30mm.yaml -o mount.yaml --report calib_report
+
+        From motion capture or ArUco poses: vdga calibrate rec.bag --poses rec.poses.tum -o mount.yaml
         """
+        if poses is not None:
+            from vdga.cli._calibrate_poses import calibrate_poses
+
+            calibrate_poses(rec, poses, out, mount=mount, max_timeshift=max_timeshift,
+                            report=report, json_out=json_out, topic=topic)  # fmt: skip
+            return
+        if target is None:
+            from vdga._errors import InputError
+
+            raise InputError("give --target (checkerboard images) or --poses (a TUM trajectory)")
         import numpy as np
 
         from vdga._errors import RecordingError
