@@ -275,6 +275,7 @@ def alzuhiri() -> dict:
         [[0.234, -0.972, -0.021], [0.971, 0.232, 0.055], [-0.049, -0.033, 0.998]]
     )
     row67 = (imu.stamp_ns[67] - imu.stamp_ns[0]) / 1e9
+    row66 = (imu.stamp_ns[66] - imu.stamp_ns[0]) / 1e9
     gap = float(np.degrees((c.R_cam_imu_.inv() * readme).magnitude()))
     res = c.residuals_
     return {
@@ -284,7 +285,8 @@ def alzuhiri() -> dict:
         f"orientation MAE {res['orientation_mae_deg']:.1f} deg; halves differ by "
         f"{halves['rotation_diff_deg']:.2f} deg, {abs(halves['timeshift_diff_s']) * 1e3:.0f} ms",
         "reference": f"no published answer; README's estimates: 76.6 deg about z, frame 0 at "
-        f"IMU row 67 ({row67:.3f} s; rows 67 ms apart), rate r 0.947",
+        f"IMU row 67 ({row67:.3f} s; row 66, {row66:.3f} s, by the other index convention), "
+        "rate r 0.947",
         "details": {
             "timeshift_s": c.timeshift_cam_imu_s_,
             "row67_s": row67,
