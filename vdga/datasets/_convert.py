@@ -151,14 +151,54 @@ def _rgbd(out: Path, name: str, root, storage: str) -> dict:
             if fr.T_world_cam is not None:
                 w.write_truth_camera_pose(t, fr.T_world_cam[k])
         counts = dict(w.counts)
+    sidecars = _room_sidecars(out, fr.camera)
     notes = [
         "no time stamps in the source: frames written 1 s apart from 1 s",
+        "no IMU: the mount beside it holds the intrinsics and an identity T_cam_imu "
+        "(a placeholder), so the ground has no gravity prior and no world normal",
+        f"ground settings of a room camera 1.3-1.8 m up in {Path(sidecars[1]).name} "
+        f"(vdga process {out.name} -c {Path(sidecars[1]).name})",
         "depth " + ("16UC1 mm (lossless)" if mm else "32FC1 m (TUM's 1/5000 m steps kept)"),
         "/intensity = the colour image in grayscale (not a ToF amplitude)",
     ]
     if fr.T_world_cam is not None:
         notes.append("/truth/camera_pose = the source's poses (T_W_C; world not gravity-aligned)")
-    return {"counts": counts, "notes": notes, "sidecars": []}
+    return {"counts": counts, "notes": notes, "sidecars": sidecars}
+
+
+#: Ground settings for a room RGB-D camera 1.3-1.8 m above the floor (tests/ground's ROOM):
+#: 3 m crop, a 5 cm band (Kinect noise at 2-3 m), the lowest of parallel planes (a table top
+#: is another large horizontal plane), a 2 cm refit band.
+ROOM_GROUND = {
+    "crop_m": 3.0,
+    "distance_threshold_m": 0.05,
+    "gravity_max_tilt_deg": 45.0,
+    "prefer_lowest": True,
+    "refit_iterations": 2,
+    "refit_distance_threshold_m": 0.02,
+}
+
+
+def _room_sidecars(out: Path, camera) -> list[str]:
+    """``<stem>.mount.yaml`` (intrinsics, identity T_cam_imu) and ``<stem>.room.yaml``."""
+    import yaml
+    from scipy.spatial.transform import Rotation
+
+    from vdga.geometry import MountCalibration
+    from vdga.io import sidecar_mount_path, write_mount
+
+    mount = sidecar_mount_path(out)
+    write_mount(
+        mount,
+        MountCalibration.from_rotation(Rotation.identity(), np.zeros(3), 0.0, camera),
+        comment="converted RGB-D source without IMU: intrinsics only, T_cam_imu a placeholder",
+    )
+    cfg = out.with_name(f"{out.stem}.room.yaml")
+    cfg.write_text(
+        "# vdga config for a room RGB-D camera (vdga convert)\n"
+        + yaml.safe_dump({"ground": ROOM_GROUND}, sort_keys=False)
+    )
+    return [str(mount), str(cfg)]
 
 
 def convert_source(
