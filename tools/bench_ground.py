@@ -1,19 +1,27 @@
 #!/usr/bin/env python
-"""Per-frame time of vdga's ground estimator against Open3D's stock pipeline, same frames.
+"""Like-for-like speed and accuracy of the ground fit against Open3D, on simulated walks.
 
-Open3D pipeline (single thread: OMP_NUM_THREADS=1 and ``o3d.utility.set_max_threads(1)``):
-``PointCloud.create_from_depth_image`` (1 m truncation),
-``voxel_down_sample(0.03)``, ``estimate_normals(KDTreeSearchParamRadius(0.1))``,
-``segment_plane(0.05, 3, N)``. vdga: ``NormalRansacGround.estimate`` (default config, and
-the dissertation preset). Frames: analytic depth images of a floor with boxes and a foot,
-ToF-like noise, random camera poses on the shank (known true plane), at 224x171 (pico flexx)
-and 640x480. The two pipelines run interleaved frame by frame so that the machine's load
-(2 shared cores) hits both alike; medians and their ratio are printed, with both normal errors.
-Wall time and process CPU time are both reported: on a loaded machine wall time is inflated
-more for longer calls (preemption), CPU time is the fairer ratio.
+Headline (issue 15): per-frame CPU time (``time.thread_time``, one thread: OMP/OpenBLAS,
+``cv2.setNumThreads(1)``, ``o3d.utility.set_max_threads(1)``) and the camera-frame normal
+error against the simulator's truth, on the same frames of level, clutter and ramp:6 walks,
+at 224x171 (the pico flexx) and 640x480, with every pipeline called on frame i before any
+is called on frame i + 1 (interleaved, so the machine's load hits all alike). Pipelines:
 
-    .venv/bin/python tools/bench_ground.py            # ~1 min
-    .venv/bin/python tools/bench_ground.py --frames 40 --repeats 3 --json
+- ``open3d full``: the dissertation's chain on every pixel: ``create_from_depth_image`` (1 m
+  truncation), ``voxel_down_sample(0.03)``, ``estimate_normals(KDTreeSearchParamRadius(0.1))``,
+  ``segment_plane(0.05, 3, 100)``.
+- ``open3d stride``: the same chain on the points vdga uses: every ``s``-th pixel (``s`` =
+  vdga's automatic stride), back-projected with the camera's undistorted rays (numpy, timed),
+  ``Vector3dVector``, ``voxel_down_sample(0.03)``, 45 mm normal radius, ``segment_plane``.
+- ``vdga voxel``: ``NormalRansacGround`` with ``method="voxel"`` (the previous default).
+- ``vdga image``: ``NormalRansacGround()`` (the default: the organised-image method).
+
+vdga gets the IMU's gravity prior (what ``vdga process`` passes); Open3D has no such input.
+Errors are over frames whose truth says the ground is visible (a failed frame is counted,
+not scored). Open3D full uses the pinhole intrinsics without distortion (its API has none).
+
+    .venv/bin/python tools/bench_ground.py                 # ~3-4 min (simulates once)
+    .venv/bin/python tools/bench_ground.py --frames 150 --sizes 224x171 --json
 """
 
 from __future__ import annotations
@@ -34,182 +42,226 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vdga.geometry import PinholeCamera  # noqa: E402
-from vdga.ground import GroundConfig, NormalRansacGround  # noqa: E402
-from vdga.ground._synthetic import Box, Scene, camera_looking_down, render_depth_scene  # noqa: E402
+WALKS = ("level", "clutter", "ramp:6")
+SIZES = {
+    "224x171": {},
+    # Same field of view, VGA (fx scaled by 640 / 224).
+    "640x480": {"width": 640, "height": 480, "fx": 585.7, "fy": 585.7, "cx": 320.8, "cy": 243.1},
+}
 
 
-def make_frames(camera: PinholeCamera, n: int, seed: int):
-    """(depth, true normal in C, true height, gravity in C) of n random shank-camera frames."""
-    rng = np.random.default_rng(seed)
+def simulate(work: Path, terrain: str, size: str, duration_s: float, seed: int) -> Path:
+    """A cached simulated walk (``vdga.sim.simulate_walk``)."""
+    from dataclasses import replace
+
+    from vdga.sim import WalkConfig, simulate_walk
+
+    path = work / f"{terrain.replace(':', '')}_{size}_{duration_s:g}s_s{seed}.bag"
+    if not path.exists():
+        cfg = WalkConfig(terrain=terrain, duration_s=duration_s, seed=seed)
+        if SIZES[size]:
+            cfg = replace(cfg, depth=replace(cfg.depth, **SIZES[size]))
+        work.mkdir(parents=True, exist_ok=True)
+        simulate_walk(path, cfg)
+    return path
+
+
+def load(path: Path, n_frames: int):
+    """Frames (depth, true normal in C, gravity prior in C or None), evenly spread, with the
+    ground visible; and the camera."""
+    from vdga.io import open_recording, read_mount
+    from vdga.pipeline import GroundPass, imu_orientation_series
+    from vdga.records import DepthFrame, StreamKind
+
+    mount = read_mount(path.with_name(path.stem + ".mount.yaml"))
+    with open_recording(path) as rec:
+        camera = rec.camera
+        truth = rec.read_truth()
+        imu = rec.read_imu()
+        frames = [r for r in rec.stream({StreamKind.DEPTH}) if isinstance(r, DepthFrame)]
+    fin = imu.finite
+    imu_t, imu_q = imu_orientation_series(
+        imu.stamp_ns[fin], imu.quat_xyzw[fin], imu.accel_m_s2[fin], imu.gyro_rad_s[fin]
+    )
+    st = np.array([f.stamp_ns for f in frames], dtype=np.int64)
+
+    def at(series):
+        i = np.searchsorted(series.stamp_ns, st).clip(0, len(series.stamp_ns) - 1)
+        return series.values[i]
+
+    T_wc = at(truth.camera_pose)
+    gp = at(truth.ground_plane)
+    vis = at(truth.ground_visible).astype(bool)
+    n_w = gp[:, :3] / np.linalg.norm(gp[:, :3], axis=1, keepdims=True)
+    n_c = np.einsum("nji,nj->ni", T_wc[:, :3, :3], n_w)  # R_WC^T n_W
+    R = GroundPass(camera=camera, mount=mount).orientations(imu_t, imu_q, st)
+    idx = np.flatnonzero(vis)
+    idx = idx[np.linspace(0, idx.size - 1, min(n_frames, idx.size)).astype(int)]
     out = []
-    for k in range(n):
-        T = camera_looking_down(
-            rng.uniform(0.25, 0.5), rng.uniform(25, 70), roll_deg=rng.uniform(-8, 8)
-        )
-        boxes = [Box((-0.06, -0.12, 0.0), (0.06, 0.15, 0.09))]  # the foot
-        for _ in range(3):
-            c = rng.uniform([-0.5, 0.3], [0.5, 1.0])
-            s = rng.uniform(0.05, 0.15, 2)
-            boxes.append(
-                Box(
-                    (c[0] - s[0], c[1] - s[1], 0.0),
-                    (c[0] + s[0], c[1] + s[1], rng.uniform(0.1, 0.3)),
-                )
-            )
-        z = render_depth_scene(
-            camera,
-            T,
-            Scene(boxes=tuple(boxes)),
-            noise_m=0.003,
-            noise_quadratic=0.01,
-            dropout=0.02,
-            rng=np.random.default_rng(seed * 1000 + k),
-        )
-        R = T[:3, :3]
-        out.append(
-            (z, R.T @ np.array([0.0, 0.0, 1.0]), float(T[2, 3]), R.T @ np.array([0, 0, -1.0]))
-        )
-    return out
+    for i in idx:
+        g = -R[i][2] if np.isfinite(R[i][0, 0]) else None
+        out.append((frames[i].depth_m, n_c[i], g))
+    return out, camera
 
 
 def angle_deg(a, b) -> float:
     a = np.asarray(a, float)
     if not np.all(np.isfinite(a)):
         return float("nan")
-    a = a / np.linalg.norm(a)
-    return float(np.degrees(np.arccos(np.clip(abs(a @ b), -1.0, 1.0))))
+    return float(np.degrees(np.arccos(np.clip(abs(a @ b) / np.linalg.norm(a), -1.0, 1.0))))
 
 
-class Open3DPipeline:
-    """The stock Open3D chain on one frame; returns the plane normal (C) and height."""
+class Open3DFull:
+    """The stock Open3D chain on the whole depth image (the dissertation's parameters)."""
 
-    def __init__(self, camera: PinholeCamera, iterations: int, seed: int = 0) -> None:
+    def __init__(self, camera, iterations: int = 100) -> None:
         import open3d as o3d
 
         self.o3d = o3d
-        # OMP_NUM_THREADS alone leaves Open3D a second (TBB) worker; this makes it one thread.
-        if hasattr(o3d.utility, "set_max_threads"):
-            o3d.utility.set_max_threads(1)
-        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-        o3d.utility.random.seed(seed)
         self.intr = o3d.camera.PinholeCameraIntrinsic(
             camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy
         )
-        self.iterations = iterations
         self.radius = o3d.geometry.KDTreeSearchParamRadius(0.1)
+        self.iterations = iterations
 
-    def image(self, z):
+    def prepare(self, z):
         return self.o3d.geometry.Image(np.nan_to_num(z, nan=0.0).astype(np.float32))
 
     def run(self, img):
-        o3d = self.o3d
-        pc = o3d.geometry.PointCloud.create_from_depth_image(
+        pc = self.o3d.geometry.PointCloud.create_from_depth_image(
             img, self.intr, depth_scale=1.0, depth_trunc=1.0
         )
-        d = pc.voxel_down_sample(0.03)
-        d.estimate_normals(self.radius)
-        if len(d.points) < 3:
-            return np.full(3, np.nan), float("nan")
-        plane, _ = d.segment_plane(0.05, 3, self.iterations)
-        n = np.asarray(plane[:3])
-        s = np.linalg.norm(n)
-        n, h = n / s, plane[3] / s
-        if h < 0:
-            n, h = -n, -h
-        return n, h
+        return _segment(pc.voxel_down_sample(0.03), self.radius, self.iterations)
 
 
-def bench(camera: PinholeCamera, frames, repeats: int, iterations: int, label: str) -> dict:
-    o3d_pipe = Open3DPipeline(camera, iterations)
-    imgs = [o3d_pipe.image(f[0]) for f in frames]
-    ests = {
-        "vdga": NormalRansacGround(random_state=0),
-        "vdga_gravity": NormalRansacGround(random_state=0),
-        "vdga_dissertation": NormalRansacGround(config=GroundConfig.dissertation(), random_state=0),
+class Open3DStride:
+    """The Open3D chain on vdga's strided, cropped, undistorted back-projection."""
+
+    def __init__(self, camera, stride: int, iterations: int = 100) -> None:
+        import open3d as o3d
+
+        self.o3d = o3d
+        self.s = stride
+        self.rays = np.ascontiguousarray(camera.rays[::stride, ::stride])
+        self.radius = o3d.geometry.KDTreeSearchParamRadius(0.045)
+        self.iterations = iterations
+
+    def prepare(self, z):
+        return z
+
+    def run(self, z):
+        zs = z[:: self.s, :: self.s]
+        m = (zs > 0.05) & (zs <= 1.0)
+        pts = (self.rays[m] * zs[m][:, None]).astype(np.float64)
+        pc = self.o3d.geometry.PointCloud(self.o3d.utility.Vector3dVector(pts))
+        return _segment(pc.voxel_down_sample(0.03), self.radius, self.iterations)
+
+
+def _segment(d, radius, iterations):
+    if len(d.points) < 3:
+        return np.full(3, np.nan)
+    d.estimate_normals(radius)
+    plane, _ = d.segment_plane(0.05, 3, iterations)
+    return np.asarray(plane[:3]) / np.linalg.norm(plane[:3])
+
+
+def bench(frames, camera, repeats: int) -> dict:
+    import cv2
+    import open3d as o3d
+
+    from vdga.ground import GroundConfig, NormalRansacGround
+
+    cv2.setNumThreads(1)
+    # OMP_NUM_THREADS alone leaves Open3D a second (TBB) worker; this makes it one thread.
+    if hasattr(o3d.utility, "set_max_threads"):
+        o3d.utility.set_max_threads(1)
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    o3d.utility.random.seed(0)
+    image = NormalRansacGround(random_state=0)
+    voxel = NormalRansacGround(config=GroundConfig(method="voxel"), random_state=0)
+    image.estimate(frames[0][0], camera)
+    stride = image.stride_
+    pipes = {
+        "open3d full": Open3DFull(camera),
+        "open3d stride": Open3DStride(camera, stride),
     }
-    times = {k: [] for k in ["open3d", *ests]}
-    cpu = {k: [] for k in times}
-    errs = {k: [] for k in times}
-    herrs = {k: [] for k in times}
-    perf = time.perf_counter
-    # CPU time of the process as well as wall time: with one thread per library, CPU time is
-    # the work done, and on a shared machine it is much less noisy than wall time.
-    tcpu = time.process_time
+    inputs = {k: [p.prepare(f[0]) for f in frames] for k, p in pipes.items()}
+    names = [*pipes, "vdga voxel", "vdga image"]
+    cpu = {k: [] for k in names}
+    err = {k: [] for k in names}
+    tc = time.thread_time
     for rep in range(repeats + 1):  # repetition 0 warms caches and is not counted
-        for i, (z, n_true, h_true, g_c) in enumerate(frames):
-            c0, t0 = tcpu(), perf()
-            n, h = o3d_pipe.run(imgs[i])
-            t1, c1 = perf(), tcpu()
-            if rep:
-                times["open3d"].append(t1 - t0)
-                cpu["open3d"].append(c1 - c0)
-                errs["open3d"].append(angle_deg(n, n_true))
-                herrs["open3d"].append(abs(h - h_true))
-            for name, est in ests.items():
-                g = g_c if name == "vdga_gravity" else None
-                est.reset()  # no previous-frame seed: frames are independent here
-                c0, t0 = tcpu(), perf()
-                est.estimate(z, camera, gravity_c=g)
-                t1, c1 = perf(), tcpu()
+        for est in (image, voxel):
+            est.reset()  # consecutive frames of the walk: the previous-plane seed as in use
+        for i, (z, n_true, g) in enumerate(frames):
+            for name in names:
+                if name in pipes:
+                    c0 = tc()
+                    n = pipes[name].run(inputs[name][i])
+                    c1 = tc()
+                else:
+                    est = image if name == "vdga image" else voxel
+                    c0 = tc()
+                    est.estimate(z, camera, gravity_c=g)
+                    c1 = tc()
+                    n = est.plane_.normal_c
                 if rep:
-                    times[name].append(t1 - t0)
                     cpu[name].append(c1 - c0)
-                    p = est.plane_
-                    errs[name].append(angle_deg(p.normal_c, n_true) if p.ok else float("nan"))
-                    herrs[name].append(abs(p.height_m - h_true) if p.ok else float("nan"))
-    res = {"size": label, "frames": len(frames), "repeats": repeats, "stride": ests["vdga"].stride_}
-    base = np.median(times["open3d"])
-    base_cpu = np.median(cpu["open3d"])
-    for k in times:
-        e = np.asarray(errs[k])
+                    err[name].append(angle_deg(n, n_true))
+    res = {"frames": len(frames), "repeats": repeats, "stride": stride}
+    base = float(np.median(cpu["open3d stride"]))
+    for k in names:
+        e = np.asarray(err[k][: len(frames)])  # errors repeat across passes (same seed)
+        t = float(np.median(cpu[k]))
         res[k] = {
-            "median_ms": 1e3 * float(np.median(times[k])),
-            "speedup_vs_open3d": float(base / np.median(times[k])),
-            "median_cpu_ms": 1e3 * float(np.median(cpu[k])),
-            "cpu_speedup_vs_open3d": float(base_cpu / np.median(cpu[k])),
-            "normal_err_median_deg": float(np.nanmedian(e)),
-            "normal_err_p95_deg": float(np.nanpercentile(e, 95)),
-            "height_err_median_mm": 1e3 * float(np.nanmedian(herrs[k])),
-            "failed_frames": int(np.isnan(e).sum()) // max(repeats, 1),
+            "cpu_ms": 1e3 * t,
+            "x_vs_open3d_stride": base / t,
+            "err_median_deg": float(np.nanmedian(e)),
+            "err_p95_deg": float(np.nanpercentile(e, 95)),
+            "failed": int(np.isnan(e).sum()),
         }
     return res
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--frames", type=int, default=30, help="frames per size")
-    ap.add_argument("--repeats", type=int, default=3, help="timed passes over the frames")
-    ap.add_argument("--iterations", type=int, default=100, help="Open3D segment_plane iterations")
-    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--frames", type=int, default=200, help="frames per walk (ground visible)")
+    ap.add_argument("--repeats", type=int, default=2, help="timed passes over the frames")
+    ap.add_argument("--duration", type=float, default=20.0, help="walk length, s (224x171)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--walks", default=",".join(WALKS))
+    ap.add_argument("--sizes", default=",".join(SIZES))
+    ap.add_argument("--work", type=Path, default=Path("/tmp/vdga_bench_ground"))
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
     a = ap.parse_args(argv)
-    cams = {
-        "224x171": PinholeCamera.from_fov(224, 171, 62.0, 45.0),
-        "640x480": PinholeCamera.from_fov(640, 480, 62.0, 48.5),
-    }
     results = []
-    for label, cam in cams.items():
-        frames = make_frames(cam, a.frames, a.seed)
-        results.append(bench(cam, frames, a.repeats, a.iterations, label))
+    for size in a.sizes.split(","):
+        # VGA walks are simulated shorter (rendering costs ~8x more per frame).
+        dur = a.duration if size == "224x171" else min(a.duration, 10.0)
+        for walk in a.walks.split(","):
+            frames, camera = load(simulate(a.work, walk, size, dur, a.seed), a.frames)
+            r = bench(frames, camera, a.repeats)
+            r.update(size=size, walk=walk)
+            results.append(r)
+            if not a.json:
+                _print(r)
     if a.json:
         print(json.dumps(results, indent=2))
-        return 0
-    print(f"{'size':8s} {'pipeline':18s} {'wall ms':>8s} {'x open3d':>8s} {'cpu ms':>7s} {'x open3d':>8s} "
-          f"{'n err med':>9s} {'n err p95':>9s} {'h err mm':>8s} {'failed':>6s}")  # fmt: skip
-    for r in results:
-        for k in ("open3d", "vdga", "vdga_gravity", "vdga_dissertation"):
-            v = r[k]
-            print(
-                f"{r['size']:8s} {k:18s} {v['median_ms']:8.3f} {v['speedup_vs_open3d']:8.2f} "
-                f"{v['median_cpu_ms']:7.3f} {v['cpu_speedup_vs_open3d']:8.2f} "
-                f"{v['normal_err_median_deg']:9.3f} {v['normal_err_p95_deg']:9.3f} "
-                f"{v['height_err_median_mm']:8.2f} {v['failed_frames']:6d}"
-            )
-        print(
-            f"{r['size']:8s} (vdga pixel stride {r['stride']}, {r['frames']} frames x {r['repeats']})"
-        )
     return 0
+
+
+def _print(r: dict) -> None:
+    print(
+        f"\n{r['size']} {r['walk']} ({r['frames']} frames x {r['repeats']}, stride {r['stride']})"
+    )
+    print(f"  {'pipeline':14s} {'cpu ms':>7s} {'x o3d-stride':>12s} {'err med':>8s} {'err p95':>8s} {'failed':>6s}")  # fmt: skip
+    for k in ("open3d full", "open3d stride", "vdga voxel", "vdga image"):
+        v = r[k]
+        print(
+            f"  {k:14s} {v['cpu_ms']:7.3f} {v['x_vs_open3d_stride']:12.2f} "
+            f"{v['err_median_deg']:8.3f} {v['err_p95_deg']:8.3f} {v['failed']:6d}"
+        )
+    sys.stdout.flush()
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ def test_smallest_eigvec_matches_eigh():
 def test_voxels_and_neighbourhood_normals_match_a_direct_computation(monkeypatch):
     T = camera_looking_down(0.4, 45.0)
     z, *_ = frame(PICO, T, Scene(boxes=(Box((-0.1, 0.3, 0.0), (0.1, 0.5, 0.1)),)))
-    cfg = GroundConfig()
+    cfg = GroundConfig(method="voxel")
     est = NormalRansacGround(config=cfg, random_state=0)
     grid = est._grid(PICO, cfg)
     cloud = _cloud.voxelize(z, 1.0, grid, cfg)

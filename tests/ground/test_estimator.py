@@ -217,6 +217,6 @@ def test_vga_resolution_and_stride():
 
 def test_oversized_voxel_grid_is_a_config_error():
     z, *_ = frame(PICO, camera_looking_down(0.4, 45.0), Scene())
-    est = NormalRansacGround(config=GroundConfig(voxel_m=0.002, crop_m=4.0))
+    est = NormalRansacGround(config=GroundConfig(method="voxel", voxel_m=0.002, crop_m=4.0))
     with pytest.raises(ConfigError, match="voxel grid"):
         est.estimate(z, PICO)

@@ -9,7 +9,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 
 
-def test_bench_ground_small(capsys):
+def test_bench_ground_small(capsys, tmp_path):
     import os
 
     import open3d as o3d
@@ -22,7 +22,9 @@ def test_bench_ground_small(capsys):
     try:
         import bench_ground
 
-        assert bench_ground.main(["--frames", "2", "--repeats", "1", "--json"]) == 0
+        args = ["--frames", "6", "--repeats", "1", "--duration", "3", "--walks", "clutter",
+                "--sizes", "224x171", "--work", str(tmp_path), "--json"]  # fmt: skip
+        assert bench_ground.main(args) == 0
     finally:
         for k, v in env.items():
             if v is None:
@@ -32,13 +34,16 @@ def test_bench_ground_small(capsys):
         if threads is not None:
             o3d.utility.set_max_threads(threads)
     res = json.loads(capsys.readouterr().out)
-    assert [r["size"] for r in res] == ["224x171", "640x480"]
-    for r in res:
-        for k in ("open3d", "vdga", "vdga_gravity", "vdga_dissertation"):
-            assert r[k]["median_ms"] > 0 and r[k]["failed_frames"] == 0
-        # Both find the floor of the analytic frames; vdga's normal is the better one.
-        assert r["open3d"]["normal_err_median_deg"] < 10
-        assert r["vdga"]["normal_err_median_deg"] < 0.5
+    assert [(r["size"], r["walk"]) for r in res] == [("224x171", "clutter")]
+    r = res[0]
+    assert r["frames"] == 6 and r["stride"] == 3
+    for k in ("open3d full", "open3d stride", "vdga voxel", "vdga image"):
+        assert r[k]["cpu_ms"] > 0
+    # Every pipeline finds the simulated floor (truth: the simulator's plane in C); vdga's
+    # two methods are within a degree of it on every frame.
+    assert r["open3d full"]["err_median_deg"] < 10
+    for k in ("vdga voxel", "vdga image"):
+        assert r[k]["failed"] == 0 and r[k]["err_p95_deg"] < 1.0, (k, r[k])
 
 
 def test_eval_no_floor_frames_are_no_plane():

@@ -25,6 +25,20 @@ class GroundConfig:
 
     Parameters
     ----------
+    method : {"image", "voxel"}
+        ``"image"`` (default): normals and RANSAC on patches of the organised depth image
+        (box-filtered window moments, ``window_px``, ``patch_step``; ``voxel_m`` and
+        ``normal_radius_m`` unused). ``"voxel"``: the dissertation's point-cloud chain
+        (voxel grid of ``voxel_m``, neighbourhood normals); :meth:`dissertation` uses it.
+    window_px : int
+        ``"image"``: the normal window is ``window_px x window_px`` pixels of the image at
+        the automatic stride (odd; ~75 mm wide at 1 m with the defaults, like the voxel
+        27-neighbourhood); a ``pixel_stride`` override keeps its size in full-image pixels.
+    patch_step : int
+        ``"image"``: a patch (RANSAC point with a normal) every ``patch_step``-th pixel at
+        the automatic stride in both directions (scaled like ``window_px``).
+    min_window_fraction : float
+        ``"image"``: a patch needs at least this fraction of its window valid.
     crop_m : float
         Keep points whose z-depth (distance along the optical axis, frame C) is at most this,
         metres. The dissertation: "discard points more than one meter in front of the camera"
@@ -113,6 +127,10 @@ class GroundConfig:
         coplanar pieces far apart).
     """
 
+    method: str = "image"
+    window_px: int = 5
+    patch_step: int = 3
+    min_window_fraction: float = 0.5
     crop_m: float = 1.0
     voxel_m: float = 0.03
     normal_radius_m: float = 0.045
@@ -150,6 +168,7 @@ class GroundConfig:
         values = {
             "crop_m": 1.0, "voxel_m": 0.03, "normal_radius_m": 0.1,
             "distance_threshold_m": 0.05, "refit_distance_threshold_m": 0.05,
+            "method": "voxel",
         }  # fmt: skip
         values.update(overrides)
         return cls(**values)
@@ -164,6 +183,13 @@ class GroundConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and v < float("inf")):
                 raise ConfigError(f"ground.{name} must be a positive finite number, got {v!r}")
+        if self.method not in ("image", "voxel"):
+            raise ConfigError(f"ground.method must be 'image' or 'voxel', got {self.method!r}")
+        w = self.window_px
+        if not isinstance(w, int) or isinstance(w, bool) or w < 3 or w % 2 == 0:
+            raise ConfigError(f"ground.window_px must be an odd integer >= 3, got {w!r}")
+        if not 0.0 < self.min_window_fraction <= 1.0:
+            raise ConfigError("ground.min_window_fraction must be in (0, 1]")
         if self.inlier_rule not in ("and", "pcl"):
             raise ConfigError(
                 f"ground.inlier_rule must be 'and' or 'pcl', got {self.inlier_rule!r}"
@@ -175,6 +201,7 @@ class GroundConfig:
         ints = {
             "max_iterations": 0, "normal_hypotheses": 0, "score_subset": 16,
             "refit_iterations": 0, "min_inliers": 3, "max_pixels": 1, "pixel_stride": 0,
+            "patch_step": 1,
         }  # fmt: skip
         for name, lo in ints.items():
             v = getattr(self, name)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 
 import numpy as np
@@ -12,6 +13,7 @@ from vdga.conventions import FrameStatus
 from vdga.geometry import PinholeCamera
 from vdga.ground._cloud import VoxelCloud, VoxelGrid, auto_stride, voxelize
 from vdga.ground._config import GroundConfig
+from vdga.ground._image import ImageGrid, PatchCloud, fit_patches, patches
 from vdga.ground._plane import PlaneEstimate
 from vdga.ground._ransac import fit_plane
 
@@ -62,10 +64,13 @@ def _validate(depth, camera: PinholeCamera, config: GroundConfig):
 
 
 class NormalRansacGround(GroundEstimator):
-    """Ground plane from one depth frame: crop, voxel grid, normals, normal-constrained RANSAC.
+    """Ground plane from one depth frame: crop, normals, normal-constrained RANSAC, refits.
 
     The dissertation's pipeline (7.2.1; PCL's SACSegmentationFromNormals with
-    SACMODEL_NORMAL_PLANE as reference), vectorised: see ``docs/ground.md``.
+    SACMODEL_NORMAL_PLANE as reference), on the organised depth image by default
+    (``config.method="image"``: box-filtered window moments give every patch of the image
+    its normal, no point cloud search) or on a voxel grid (``"voxel"``, the dissertation's
+    preset): see ``docs/ground.md``.
 
     Parameters
     ----------
@@ -80,7 +85,8 @@ class NormalRansacGround(GroundEstimator):
     plane_ : PlaneEstimate
         The last frame's plane, frame C (status ``ok``, ``no_plane`` or ``invalid_frame``).
     points_c_ : ndarray, shape (M, 3), float64
-        Voxel centroids of the last frame inside the crop, frame C, metres.
+        Points of the last frame inside the crop, frame C, metres: patch window means
+        (``"image"``) or voxel centroids (``"voxel"``).
     normals_c_ : ndarray, shape (M, 3), float64
         Their unit normals (sign arbitrary; NaN where too few neighbours).
     inlier_mask_ : ndarray, shape (M,), bool
@@ -107,14 +113,19 @@ class NormalRansacGround(GroundEstimator):
         self._prev = None
         return self
 
-    def _grid(self, camera: PinholeCamera, config: GroundConfig) -> VoxelGrid:
+    def _grid(self, camera: PinholeCamera, config: GroundConfig) -> VoxelGrid | ImageGrid:
+        last = self.__dict__.get("_last_grid")
+        if last is not None and last[0] is camera and last[1] is config:
+            return last[2]  # the same objects as last frame: no hashing of the config
         cache = self.__dict__.setdefault("_grids", {})
         key = (camera, config)
         grid = cache.get(key)
         if grid is None:
             if len(cache) > 8:
                 cache.clear()
-            grid = cache[key] = VoxelGrid(camera, config, auto_stride(camera, config))
+            kind = ImageGrid if config.method == "image" else VoxelGrid
+            grid = cache[key] = kind(camera, config, auto_stride(camera, config))
+        self._last_grid = (camera, config, grid)
         return grid
 
     def estimate(self, depth_m, camera: PinholeCamera, gravity_c=None) -> NormalRansacGround:
@@ -146,8 +157,8 @@ class NormalRansacGround(GroundEstimator):
         up_c = None
         if gravity_c is not None:
             g = np.asarray(gravity_c, dtype=np.float64).reshape(-1)
-            gn = np.linalg.norm(g) if g.shape == (3,) else 0.0
-            if not np.isfinite(gn) or gn == 0:
+            gn = math.sqrt(float(g @ g)) if g.shape == (3,) else 0.0
+            if not math.isfinite(gn) or gn == 0:
                 raise InputError(f"gravity_c must be a finite nonzero 3-vector, got {gravity_c!r}")
             up_c = -g / gn
         grid = self._grid(camera, config)
@@ -167,24 +178,50 @@ class NormalRansacGround(GroundEstimator):
         if reason is not None:
             self._set(PlaneEstimate.failed(FrameStatus.INVALID_FRAME, reason), None, None)
             return self
-        with np.errstate(invalid="ignore", over="ignore"):
-            cloud = voxelize(depth, scale, grid, config)
         prev = self._prev if config.seed_previous else None
-        plane, mask = fit_plane(cloud, grid, config, rng, up_c, prev)
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            if config.method == "image":
+                cloud = patches(depth, scale, grid, config)
+                plane, mask = fit_patches(cloud, config, rng, up_c, prev)
+            else:
+                cloud = voxelize(depth, scale, grid, config)
+                plane, mask = fit_plane(cloud, grid, config, rng, up_c, prev)
         self._set(plane, cloud, mask)
         if plane.ok:
             self._prev = (plane.normal_c, plane.height_m)
         return self
 
-    def _set(self, plane: PlaneEstimate, cloud: VoxelCloud | None, mask) -> None:
+    def _set(self, plane: PlaneEstimate, cloud: VoxelCloud | PatchCloud | None, mask) -> None:
         self.plane_ = plane
-        if cloud is None:
-            self.points_c_ = np.empty((0, 3))
-            self.normals_c_ = np.empty((0, 3))
-            self.inlier_mask_ = np.zeros(0, dtype=bool)
-            self.n_points_ = 0
-        else:
-            self.points_c_ = cloud.centroids
-            self.normals_c_ = cloud.normals
-            self.inlier_mask_ = mask
-            self.n_points_ = cloud.n_points
+        self.n_points_ = 0 if cloud is None else cloud.n_points
+        # The per-point arrays are built on first access (the live viewer and the odometry
+        # read them; the ground pass does not, and the image method's are compacted then).
+        self._cloud, self._mask, self._arrays = cloud, mask, None
+
+    def _points(self):
+        if self._arrays is None:
+            cloud, mask = self._cloud, self._mask
+            if cloud is None:
+                e = np.empty((0, 3))
+                self._arrays = (e, e.copy(), np.zeros(0, dtype=bool))
+            elif isinstance(cloud, PatchCloud):
+                v = np.flatnonzero(cloud.valid)
+                self._arrays = (cloud.P[:, v].T.copy(), cloud.N[:, v].T.copy(), mask[v])
+            else:
+                self._arrays = (cloud.centroids, cloud.normals, mask)
+        return self._arrays
+
+    @property
+    def points_c_(self) -> np.ndarray:
+        """(M, 3) points of the last frame inside the crop (voxel centroids or patch means)."""
+        return self._points()[0]
+
+    @property
+    def normals_c_(self) -> np.ndarray:
+        """(M, 3) their unit normals (NaN where none)."""
+        return self._points()[1]
+
+    @property
+    def inlier_mask_(self) -> np.ndarray:
+        """(M,) which of ``points_c_`` are inliers of ``plane_``."""
+        return self._points()[2]
