@@ -1,19 +1,20 @@
-"""Ground plane on the organised depth image: box-filtered moments, patch normals, RANSAC.
+"""Ground plane on the organised depth image: window moments, patch normals, RANSAC.
 
-The depth image is already a grid, so neighbourhoods need no search: the (strided,
-cropped) pixels' back-projected coordinates and their products are summed over a
-``k x k`` window by one multi-channel ``cv2.boxFilter`` (C++, double accumulators), which
-gives every pixel its window's count, mean and covariance. Patches are taken at every
-``patch_step``-th strided pixel (overlapping windows, like a voxel's 27-neighbourhood);
-each patch's normal is the smallest eigenvector of its window's covariance, from the
-adjugate (two steps of inverse iteration without a division: ``adj(C) = det(C) C^-1``
-scales the smallest eigenvector most), which is exact to ``(lambda_min/lambda_mid)^2`` and
-costs ~30 element-wise operations instead of an eigen solver.
+The depth image is already a grid, so neighbourhoods need no search. The strided, cropped
+pixels' back-projected coordinates and their products (10 channels: count, x, y, z, xx, xy,
+xz, yy, yz, zz) are summed over a ``k x k`` window centred on every ``patch_step``-th pixel
+(the patches, overlapping like a voxel's 27-neighbourhood) by two products with 0/1 band
+matrices (the window is a separable box; rows then columns, all channels in one BLAS call
+each). Each patch's window gives its mean and covariance; its normal is the covariance's
+smallest eigenvector by three products with the adjugate (``adj(C) = det(C) C^-1`` keeps
+the normal and scales every other direction by ``lambda_min / lambda_other``), i.e. ~20
+array operations instead of an eigen solver. Every plane fit is a total least squares on
+the sum of the selected windows' moments (one matrix-vector product and a closed-form 3x3
+eigenvalue).
 
-Speed notes (numpy 2.x, one thread): a 224x171 frame at stride 3 is a 57 x 75 grid, whose
-10-channel box filter takes ~45 us; element-wise operations on the ~1000 patches cost ~1 us
-each, so the fit is a fixed count of small array operations (no per-point Python, no
-look-up tables, no sorting).
+Speed notes (numpy 2.x, one thread): a 224x171 frame at stride 3 is a 57 x 75 grid, ~470
+patches; numpy's per-call overhead (~1-3 us) dominates, so the method is a fixed count of
+~120 small array operations per frame, with no per-point Python, look-up tables or sorting.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 
 from vdga.conventions import FrameStatus
@@ -74,6 +74,20 @@ class ImageGrid:
         self.z0 = 0.0
         # A patch needs most of its window valid (border and hole windows are lopsided).
         self.min_count = max(3.0, config.min_window_fraction * self.window**2)
+        # Window sums at the patch centres as two products with 0/1 band matrices (rows,
+        # then columns): the windows are separable boxes, and two BLAS calls on all ten
+        # channels at once cost less than a box filter over every pixel and a subsampling.
+        h, w = self.rx.shape
+        self.rows = _band(h, self.window, self.step)  # (gh, h)
+        self.cols = _band(w, self.window, self.step).T.copy()  # (w, gw)
+        self.buf = np.empty((h, 10, w), dtype=np.float32)
+
+
+def _band(n: int, k: int, q: int) -> np.ndarray:
+    """(ceil(n / q), n) float32: row i sums the k pixels centred on pixel q // 2 + q i."""
+    c = np.arange(q // 2, n, q)
+    j = np.arange(n)
+    return (np.abs(j[None, :] - c[:, None]) <= k // 2).astype(np.float32)
 
 
 @dataclass
@@ -88,7 +102,7 @@ class PatchCloud:
     n_points : int
         Strided pixels inside the crop.
     valid : ndarray, shape (G,), bool
-        Patches with a centre pixel in the crop and ``min_window_fraction`` of the window.
+        Patches with at least ``min_window_fraction`` of their window in the crop.
     n_valid : int
         ``valid.sum()``.
     counts : ndarray, shape (G,), float64
@@ -107,6 +121,8 @@ class PatchCloud:
         Offset of the summed z coordinates, metres.
     grid_shape : tuple of int
         Rows and columns of the patch grid.
+    PN : ndarray, shape (6, G), float64
+        ``P`` and ``N`` stacked (they are views of it).
     """
 
     n_points: int
@@ -119,6 +135,7 @@ class PatchCloud:
     moments: np.ndarray
     z0: float
     grid_shape: tuple
+    PN: np.ndarray | None = None
 
 
 def _empty(n_points: int, z0: float) -> PatchCloud:
@@ -151,22 +168,27 @@ def patches(depth: np.ndarray, scale: float, grid: ImageGrid, config: GroundConf
     n_points = int(np.count_nonzero(valid))
     if n_points < 3:
         return _empty(n_points, grid.z0)
-    z[~valid] = 0.0
-    v = valid.astype(np.float32)
-    x = grid.rx * z
-    y = grid.ry * z
-    zc = z
-    # Ten channels: count, coordinates, products; one C++ box filter sums every window
-    # (double accumulators inside OpenCV, float32 out).
-    b = cv2.merge([v, x, y, zc, x * x, x * y, x * zc, y * y, y * zc, zc * zc])
-    k = grid.window
-    S = cv2.boxFilter(b, -1, (k, k), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    q = grid.step
-    o = q // 2
-    Sg = S[o::q, o::q]
-    gshape = Sg.shape[:2]
-    mom = np.ascontiguousarray(Sg.transpose(2, 0, 1), dtype=np.float64).reshape(10, -1)
+    z = np.where(valid, z, np.float32(0.0))
+    # Ten channels (count, coordinates, products) side by side in one (h, 10, w) buffer.
+    b = grid.buf
+    b[:, 0] = valid
+    x = np.multiply(grid.rx, z, out=b[:, 1])
+    y = np.multiply(grid.ry, z, out=b[:, 2])
+    b[:, 3] = z
+    np.multiply(x, x, out=b[:, 4])
+    np.multiply(x, y, out=b[:, 5])
+    np.multiply(x, z, out=b[:, 6])
+    np.multiply(y, y, out=b[:, 7])
+    np.multiply(y, z, out=b[:, 8])
+    np.multiply(z, z, out=b[:, 9])
+    h, _, w = b.shape
+    gh, gw = grid.rows.shape[0], grid.cols.shape[1]
+    S = (grid.rows @ b.reshape(h, 10 * w)).reshape(gh * 10, w) @ grid.cols  # (gh * 10, gw)
+    gshape = (gh, gw)
+    mom = np.ascontiguousarray(S.reshape(gh, 10, gw).transpose(1, 0, 2), dtype=np.float64)
+    mom = mom.reshape(10, -1)
     cnt = mom[0]
+    q, o = grid.step, grid.step // 2
     ok = valid[o::q, o::q].ravel() & (cnt >= grid.min_count)
     n_valid = int(np.count_nonzero(ok))
     if n_valid == 0:
@@ -186,6 +208,7 @@ def patches(depth: np.ndarray, scale: float, grid: ImageGrid, config: GroundConf
     x = np.einsum("ijg,jg->ig", A, x)
     x = np.einsum("ijg,jg->ig", A, x)
     N = x * (1.0 / np.sqrt(np.einsum("ig,ig->g", x, x)))
+    PN = np.concatenate([P, N])  # one gather for the scoring subset
     if config.inlier_rule == "pcl" or config.refit_max_curvature < 1.0:
         # Rayleigh quotient = smallest eigenvalue; curvature = lambda_min / trace.
         C9 = C[_SYM9].reshape(3, 3, -1)
@@ -193,7 +216,7 @@ def patches(depth: np.ndarray, scale: float, grid: ImageGrid, config: GroundConf
         curv = lam / (C[0] + C[3] + C[5])
     else:
         curv = None
-    return PatchCloud(n_points, ok, n_valid, cnt, P, N, curv, mom, grid.z0, gshape)
+    return PatchCloud(n_points, ok, n_valid, cnt, PN[:3], PN[3:], curv, mom, grid.z0, gshape, PN)
 
 
 def _tls(mom: np.ndarray, sel: np.ndarray, z0: float, full: bool = False):
@@ -275,6 +298,8 @@ def _select(pc: PatchCloud, n, d: float, thr: float, cos_thr: float, config: Gro
 
 def _largest_cluster(pc: PatchCloud, sel: np.ndarray) -> np.ndarray:
     """``sel`` reduced to its largest 8-connected group on the patch grid."""
+    import cv2  # only this option needs OpenCV (its import costs ~0.2 s at start-up)
+
     img = sel.reshape(pc.grid_shape).astype(np.uint8)
     ncomp, labels, stats, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
     if ncomp <= 2:
@@ -332,7 +357,14 @@ def fit_patches(
         cand = np.flatnonzero(pc.valid & (N[2] == N[2]))
     if cand.size == 0:
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, "no patch near horizontal"), none
-    j = cand[rng.integers(0, cand.size, config.normal_hypotheses)]
+    nh = config.normal_hypotheses
+    j = cand[rng.integers(0, cand.size, nh)]
+    # The scoring subset is drawn from every patch (drawing it from the hypothesis
+    # candidates only, i.e. near-horizontal patches, let box tops win on cluttered floors).
+    vv = np.flatnonzero(pc.valid) if m < pc.valid.size else None
+    sub = rng.integers(0, m, config.score_subset) if m > config.score_subset else np.arange(m)
+    if vv is not None:
+        sub = vv[sub]
     n = N[:, j].T
     d = -np.einsum("ij,ji->i", n, P[:, j])
     if prev is not None:
@@ -340,13 +372,10 @@ def fit_patches(
         d = np.append(d, prev[1])
         if up_c is not None and prev[0] @ up_c < cos_tilt:
             n, d = n[:-1], d[:-1]
-    # Preemptive scoring on a random subset of the patches with MSAC's truncated cost.
-    vidx = np.flatnonzero(pc.valid) if m < pc.valid.size else None
-    sub = rng.integers(0, m, config.score_subset) if m > config.score_subset else np.arange(m)
-    if vidx is not None:
-        sub = vidx[sub]
-    # float32 halves the (hypotheses x subset) matrices' traffic.
-    Ps, Ns = P[:, sub].astype(np.float32), N[:, sub].astype(np.float32)
+    # Preemptive scoring on the random subset with MSAC's truncated cost; float32 halves the
+    # (hypotheses x subset) matrices' traffic.
+    PNs = pc.PN[:, sub].astype(np.float32)
+    Ps, Ns = PNs[:3], PNs[3:]
     thr = config.distance_threshold_m
     n32 = n.astype(np.float32)
     dist = n32 @ Ps
