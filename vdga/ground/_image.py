@@ -6,7 +6,7 @@ xz, yy, yz, zz) are summed over a ``k x k`` window centred on every ``patch_step
 (the patches, overlapping like a voxel's 27-neighbourhood) by two products with 0/1 band
 matrices (the window is a separable box; rows then columns, all channels in one BLAS call
 each). Each patch's window gives its mean and covariance; its normal is the covariance's
-smallest eigenvector by three products with the adjugate (``adj(C) = det(C) C^-1`` keeps
+smallest eigenvector by two products with the adjugate (``adj(C) = det(C) C^-1`` keeps
 the normal and scales every other direction by ``lambda_min / lambda_other``), i.e. ~20
 array operations instead of an eigen solver. Every plane fit is a total least squares on
 the sum of the selected windows' moments (one matrix-vector product and a closed-form 3x3
@@ -198,14 +198,15 @@ def patches(depth: np.ndarray, scale: float, grid: ImageGrid, config: GroundConf
     C = mom[4:] * inv - m[_I6] * m[_J6]  # (6, G) covariance upper triangles
     # The adjugate adj(C) = det(C) C^-1 has C's eigenvectors with eigenvalues
     # (l2 l3, l1 l3, l1 l2): multiplying by it suppresses every direction but the normal by
-    # l1 / l2 (~0.01-0.1 for a noisy patch); three products from the ray toward the camera
+    # l1 / l2 (~0.01-0.1 for a noisy patch); two products from the ray toward the camera
     # (never perpendicular to a visible surface's normal; and adj(C) is positive
-    # semi-definite, so the result stays on the camera's side) leave <= 0.1 deg typically.
-    # The plane itself comes from the exact fit on the moments (_tls), not from these.
+    # semi-definite, so the result stays on the camera's side): two products leave
+    # (l1/l2)^2 tan(incidence), <= 0.5 deg even on far, grazing patches. These normals only
+    # make hypotheses and the 20 deg normal test; every plane comes from the exact fit on the
+    # summed moments (_tls).
     A = (C[_A1] * C[_A2] - C[_A3] * C[_A4])[_SYM9].reshape(3, 3, -1)
     P = m
     x = np.einsum("ijg,jg->ig", A, -P)
-    x = np.einsum("ijg,jg->ig", A, x)
     x = np.einsum("ijg,jg->ig", A, x)
     N = x * (1.0 / np.sqrt(np.einsum("ig,ig->g", x, x)))
     PN = np.concatenate([P, N])  # one gather for the scoring subset
@@ -348,32 +349,27 @@ def fit_patches(
     if m < max(3, config.min_inliers):
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, f"{m} patches in the crop"), none
     P, N = pc.P, pc.N
-    cos_thr = float(np.cos(np.radians(config.normal_angle_threshold_deg)))
-    cos_tilt = float(np.cos(np.radians(config.gravity_max_tilt_deg)))
+    cos_thr = math.cos(math.radians(config.normal_angle_threshold_deg))
+    cos_tilt = math.cos(math.radians(config.gravity_max_tilt_deg))
     # Hypotheses come from patches that could be ground (masks, before any sampling).
     if up_c is not None:
         cand = np.flatnonzero(up_c @ N >= cos_tilt)
     else:
-        cand = np.flatnonzero(pc.valid & (N[2] == N[2]))
+        cand = np.flatnonzero(N[2] == N[2])
     if cand.size == 0:
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, "no patch near horizontal"), none
-    nh = config.normal_hypotheses
-    j = cand[rng.integers(0, cand.size, nh)]
-    # The scoring subset is drawn from every patch (drawing it from the hypothesis
-    # candidates only, i.e. near-horizontal patches, let box tops win on cluttered floors).
-    vv = np.flatnonzero(pc.valid) if m < pc.valid.size else None
-    sub = rng.integers(0, m, config.score_subset) if m > config.score_subset else np.arange(m)
-    if vv is not None:
-        sub = vv[sub]
-    n = N[:, j].T
-    d = -np.einsum("ij,ji->i", n, P[:, j])
-    if prev is not None:
+    g = pc.PN[:, cand[rng.integers(0, cand.size, config.normal_hypotheses)]]
+    n = g[3:].T
+    d = -np.einsum("ij,ij->j", g[:3], g[3:])
+    if prev is not None and (up_c is None or prev[0] @ up_c >= cos_tilt):
         n = np.concatenate([n, prev[0][None, :]])
         d = np.append(d, prev[1])
-        if up_c is not None and prev[0] @ up_c < cos_tilt:
-            n, d = n[:-1], d[:-1]
-    # Preemptive scoring on the random subset with MSAC's truncated cost; float32 halves the
-    # (hypotheses x subset) matrices' traffic.
+    # Preemptive scoring on a random subset with MSAC's truncated cost. It is drawn from
+    # the whole patch grid (invalid patches score nothing; drawing from the hypothesis
+    # candidates only, the near-horizontal patches, let box tops win on cluttered floors);
+    # float32 halves the (hypotheses x subset) matrices' traffic.
+    G = pc.valid.size
+    sub = rng.integers(0, G, config.score_subset) if m > config.score_subset else pc.valid
     PNs = pc.PN[:, sub].astype(np.float32)
     Ps, Ns = PNs[:3], PNs[3:]
     thr = config.distance_threshold_m
@@ -381,10 +377,11 @@ def fit_patches(
     dist = n32 @ Ps
     dist += d.astype(np.float32)[:, None]
     if config.inlier_rule == "and":
-        # thr^2 - dist^2 > 0 is the distance test; the normal test multiplies it in.
+        # thr^2 - dist^2 > 0 is the distance test; the normal test multiplies it in. fmax
+        # also zeroes the NaN of invalid patches.
         dist *= dist
         cost = np.float32(thr * thr) - dist
-        np.maximum(cost, 0.0, out=cost)
+        np.fmax(cost, 0.0, out=cost)
         cost *= n32 @ Ns >= cos_thr
     else:
         ang = np.arccos(np.clip(np.abs(np.nan_to_num(n32 @ Ns)), 0.0, 1.0))
@@ -393,7 +390,7 @@ def fit_patches(
         cost = np.where(inl, np.float32(thr * thr) - dist * dist, np.float32(0.0))
     score = cost.sum(axis=1)
     best = int(np.argmax(score))
-    if score[best] <= 0:
+    if not score[best] > 0:
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, "no hypothesis has inliers"), none
     if config.prefer_lowest:
         # A room camera sees tables and seats: among well-supported planes parallel to the
@@ -403,23 +400,29 @@ def fit_patches(
         best = int(np.flatnonzero(good)[np.argmax(d[good])])
     bn, bd = n[best], float(d[best])
     sel, dist = _select(pc, bn, bd, thr, cos_thr, config)
+    k = int(np.count_nonzero(sel))
     rthr = min(config.refit_distance_threshold_m, config.distance_threshold_m)
     flat = pc.curvature <= config.refit_max_curvature if config.refit_max_curvature < 1 else None
-    lam = vec = None
-    for _ in range(config.refit_iterations):
-        if np.count_nonzero(sel) < 3:
-            break
-        bn, bd, lam, vec = _tls(pc.moments, sel, pc.z0)
+
+    def refit(sel):
+        bn, bd, lam, _ = _tls(pc.moments, sel, pc.z0)
         sel, dist = _select(pc, bn, bd, rthr, cos_thr, config)
         if flat is not None:
             sel &= flat
-    for _ in range(2 if config.kink_angle_deg > 0 else 0):
+        return bn, bd, lam, sel, dist, int(np.count_nonzero(sel))
+
+    lam = None
+    for _ in range(config.refit_iterations):
+        if k < 3:
+            break
+        bn, bd, lam, sel, dist, k = refit(sel)
+    # Count-weighted squared residuals of the inlier patch means (kink test and quality).
+    res, ws = dist[sel], pc.counts[sel]
+    sw, ss = float(ws.sum()), float((ws * res * res).sum())
+    for _ in range(2 if config.kink_angle_deg > 0 and lam is not None else 0):
         # A plane across a kink (the foot of a ramp) leaves residuals of several mm, a flat
         # floor's patch means ~1 mm: only those are split.
-        if lam is None or np.count_nonzero(sel) < 6:
-            break
-        res, ws = dist[sel], pc.counts[sel]
-        if (ws * res * res).sum() < ws.sum() * config.kink_min_rms_m**2:
+        if k < 6 or ss < sw * config.kink_min_rms_m**2:
             break
         # In-plane axes of the last refit (its inliers differ from sel by a few patches).
         vec = _tls(pc.moments, sel, pc.z0, full=True)[3]
@@ -430,26 +433,25 @@ def fit_patches(
         if flat is not None:
             sel &= flat
         if np.count_nonzero(sel) < 3:
+            k = 0
             break
-        bn, bd, lam, vec = _tls(pc.moments, sel, pc.z0)
-        sel, dist = _select(pc, bn, bd, rthr, cos_thr, config)
-        if flat is not None:
-            sel &= flat
-    if config.largest_cluster and np.count_nonzero(sel) >= 3:
+        bn, bd, lam, sel, dist, k = refit(sel)
+        res, ws = dist[sel], pc.counts[sel]
+        sw, ss = float(ws.sum()), float((ws * res * res).sum())
+    if config.largest_cluster and k >= 3:
         sel = _largest_cluster(pc, sel)
-        bn, bd, lam, vec = _tls(pc.moments, sel, pc.z0)
-        dist = bn @ P + bd
-    k = int(np.count_nonzero(sel))
+        k = int(np.count_nonzero(sel))
+        lam = None
     if k < config.min_inliers:
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, f"{k} inliers"), none
     if lam is None:
-        bn, bd, lam, vec = _tls(pc.moments, sel, pc.z0)
-        dist = bn @ P + bd
+        bn, bd, lam, _ = _tls(pc.moments, sel, pc.z0)
+        res, ws = bn @ P[:, sel] + bd, pc.counts[sel]
+        sw, ss = float(ws.sum()), float((ws * res * res).sum())
     if up_c is not None and bn @ up_c < cos_tilt:
         return PlaneEstimate.failed(FrameStatus.NO_PLANE, "refit plane not horizontal"), none
-    res, ws = dist[sel], pc.counts[sel]
-    rms = float(np.sqrt((ws * res * res).sum() / ws.sum()))
-    extent = 2.0 * float(np.sqrt(max(lam[1], 0.0)))
+    rms = math.sqrt(ss / sw)
+    extent = 2.0 * math.sqrt(max(float(lam[1]), 0.0))
     quality = (
         max(0.0, 1.0 - rms / config.distance_threshold_m)
         * min(1.0, k / (2.0 * config.min_inliers))
