@@ -39,7 +39,7 @@ __all__ = ["TiltBiasCorrector"]
 
 _KNOT_BLOCK = 8  # knots per block when filtering the basis (bounded memory)
 _SAMPLE_BLOCK = 8192  # samples per block of the fit's equations (bounded memory)
-_MIN_VARYING_INTERVALS = 4  # shorter series (in knot intervals) get one constant tilt
+_MIN_VARYING_INTERVALS = 3  # shorter series (in knot intervals) get one constant tilt
 
 
 def _gaussian_kernel(sigma_samples: float, truncate: float = 4.0) -> np.ndarray:
