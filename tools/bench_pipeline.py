@@ -39,9 +39,10 @@ t0 = time.perf_counter()
 if mode == "process":
     import dataclasses
     import threading
-    from vdga.pipeline import _process as P
+    import vdga.pipeline as VP
     # Peak RSS per stage of the run: a thread samples /proc/self/statm every 20 ms and
-    # charges it to the stage running then (the _Run methods are wrapped to mark it).
+    # charges it to the step running then (the pass's and the stages' methods are wrapped
+    # to mark it).
     stage, peaks = ["start (imports, open)"], {}
     def _sample():
         while True:
@@ -49,20 +50,20 @@ if mode == "process":
                 mb = int(f.read().split()[1]) * resource.getpagesize() / 2**20
             peaks[stage[0]] = max(peaks.get(stage[0], 0.0), mb)
             time.sleep(0.02)
-    def _mark(name):
-        fn = getattr(P._Run, name)
+    def _mark(cls, name, label):
+        fn = getattr(cls, name)
         def wrapped(self, *a, **k):
-            stage[0] = name.strip("_")
+            stage[0] = label
             try:
                 return fn(self, *a, **k)
             finally:
                 stage[0] = "between stages"
-        setattr(P._Run, name, wrapped)
-    for _name in ("_pass", "_finish_imu", "_finish_fsr", "_gait", "_tilt_correction",
-                  "_write_ground_rows", "_read_truth", "_segment_metrics", "_gait_segment",
-                  "_log_series", "_gait_finish", "_close_viz", "_metrics", "_figures",
-                  "_write_summary"):
-        _mark(_name)
+        setattr(cls, name, wrapped)
+    _mark(VP.StreamingPass, "run", "pass")
+    _mark(VP.StreamingPass, "finish", "finish_pass")
+    for _cls in (VP.TiltStage, VP.GroundCsvStage, VP.TruthStage, VP.GaitStage, VP.SeriesStage):
+        for _name in ("segment", "finish"):
+            _mark(_cls, _name, f"{_cls.__name__}.{_name}")
     threading.Thread(target=_sample, daemon=True).start()
     from vdga.config import VdgaConfig
     from vdga.pipeline import process_recording

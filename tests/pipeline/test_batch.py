@@ -194,18 +194,18 @@ _how = os.environ.get("VDGA_TEST_WORKER_DEATH")
 if _how:
     # Test hook (tests/pipeline/test_batch.py): the worker processing "crash.bag" dies
     # outright in the middle of its task, after the depth pass wrote its partial outputs.
-    import vdga.pipeline._process as _p
+    import vdga.pipeline._gait_stage as _g
 
-    _gait = _p._Run._gait
+    _begin = _g.GaitStage.begin
 
-    def _die(self):
-        if self.recording.name == "crash.bag":
+    def _die(self, ctx):
+        if ctx.recording.name == "crash.bag":
             if _how == "exit":
                 os._exit(3)
             os.kill(os.getpid(), signal.SIGKILL)
-        return _gait(self)
+        return _begin(self, ctx)
 
-    _p._Run._gait = _die
+    _g.GaitStage.begin = _die
 """
 
 

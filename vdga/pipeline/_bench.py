@@ -60,7 +60,8 @@ def bench_stages(
     from vdga.geometry import camera_orientation
     from vdga.ground import NormalRansacGround
     from vdga.io import open_recording, read_mount
-    from vdga.pipeline._process import _BATCH, process_recording
+    from vdga.pipeline._pass import BATCH as _BATCH
+    from vdga.pipeline._process import process_recording
     from vdga.records import StreamKind
 
     cfg = config or VdgaConfig()

@@ -10,7 +10,9 @@ import numpy as np
 from vdga.pipeline._frames import STATUS_CODES
 
 if TYPE_CHECKING:
-    from vdga.pipeline._process import _Run
+    from vdga.pipeline._gait_stage import GaitStage
+    from vdga.pipeline._metrics import FrameErrors
+    from vdga.pipeline._spill import SpillColumns
 
 __all__ = ["cycle_profile", "write_figures"]
 
@@ -44,12 +46,21 @@ def _band(ax, phase, values, bins, color, label):
     _plot_band(ax, cycle_profile(phase, values, bins), color, label)
 
 
-def write_figures(run: _Run, folder: Path) -> list[str]:
+def write_figures(
+    folder: Path,
+    *,
+    title: str,
+    bins: int,
+    gait: GaitStage,
+    frames: SpillColumns,
+    frame_errors: FrameErrors | None,
+) -> list[str]:
     """Write the figures this recording allows; returns their file names.
 
     Figures 26-27 come from the gait stage's across-the-cycle profiles (accumulated a
-    segment at a time), Figure 28 from the per-frame columns, Figure 29 from the phase
-    errors of the test part.
+    segment at a time), Figure 28 from the per-frame columns (``frames``, after the tilt
+    correction) and the gait stage's phase at each frame, with the angle to the true normal
+    from ``frame_errors``; Figure 29 from the phase errors of the test part.
     """
     import matplotlib
 
@@ -57,11 +68,9 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     folder.mkdir(parents=True, exist_ok=True)
-    bins = run.config.pipeline.phase_bins
-    g = run.gait
+    g = gait.result_
     profiles = g.get("profiles") or {}
     written: list[str] = []
-    title = run.recording.name
 
     def save(fig, name):
         fig.savefig(folder / name, dpi=110)
@@ -88,11 +97,11 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
         a1.legend(loc="upper right", ncols=3)
         a2.legend(loc="upper right", ncols=3)
         save(fig, "fig27_imu_cycle.png")
-    fp_store = run.gait_stage.frame_phase
-    if fp_store is not None and fp_store.n == run.frames.n and fp_store.n:
+    fp_store = gait.frame_phase
+    if fp_store is not None and fp_store.n == frames.n and fp_store.n:
         fphase = fp_store.column("phase")
-        nw = run.frames.column("normal_w")
-        ok = (run.frames.column("status") == STATUS_CODES["ok"]) & np.all(np.isfinite(nw), axis=1)
+        nw = frames.column("normal_w")
+        ok = (frames.column("status") == STATUS_CODES["ok"]) & np.all(np.isfinite(nw), axis=1)
         if ok.sum() >= 2:
             mean_n = nw[ok].mean(axis=0)
             mean_n /= np.linalg.norm(mean_n)
@@ -111,7 +120,7 @@ def write_figures(run: _Run, folder: Path) -> list[str]:
                    title=f"Fig. 28 — ground normal across the gait cycle ({title})")  # fmt: skip
             a1.legend(loc="center right", ncols=3, markerscale=4)
             _band(a2, fphase, err, bins, "tab:purple", "angle to the mean normal")
-            errors = run.frame_errors
+            errors = frame_errors
             if errors is not None and errors.store is not None:
                 truth_err = errors.store.column("normal_err_deg")
                 if np.isfinite(truth_err).any():

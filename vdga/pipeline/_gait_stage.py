@@ -5,9 +5,11 @@ FSR sample instead (voltage, strikes and reference phase still mean something th
 
 The stage works a time segment at a time (:mod:`vdga.pipeline._segments`):
 
-- :meth:`GaitStage.prelude`: heel strikes over the whole FSR, a segment at a time with the
-  same threshold (an ``"auto"`` threshold is resolved on the whole signal); the stride
-  statistics (they depend on the strikes only);
+- the prelude, at the first segment: heel strikes over the whole FSR, a segment at a time
+  with the same threshold (an ``"auto"`` threshold is resolved on the whole signal); the
+  stride statistics (they depend on the strikes only). It runs at the first segment, after
+  the ground stages' first segment, so that what it cannot do is reported in the order of a
+  whole-walk run (ground first, then gait);
 - :meth:`GaitStage.segment`: the segment's own rows: phase labels, the phase model (given;
   or, at the first segment with labelled IMU rows, trained on its first part, see
   :mod:`vdga.pipeline._phase_model`), its prediction with the tracker carried over from the
@@ -22,7 +24,7 @@ on the whole walk.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -32,7 +34,7 @@ from vdga.pipeline._outputs import CsvTable
 from vdga.pipeline._segments import core_mask
 
 if TYPE_CHECKING:
-    from vdga.pipeline._process import _Run
+    from vdga.pipeline._context import RunContext
     from vdga.pipeline._segments import SegmentData
 
 __all__ = ["GaitStage", "PhaseProfile"]
@@ -124,13 +126,22 @@ class GaitStage:
     Attributes
     ----------
     strikes : ndarray (M,) int64 or None
-        Heel strikes (FSR clock), after :meth:`prelude`.
+        Heel strikes (FSR clock), after the first segment.
     series_ : dict or None
         The last segment's own rows for Rerun: ``phase_t``, ``phase_ref``, ``phase_est``.
+    frame_phase : SpillColumns or None
+        The reference phase at each depth frame (Figure 28).
+    result_ : dict
+        After :meth:`finish`: ``summary`` (the section), ``heel_strikes_ns``, ``profiles``
+        (Figures 26-27) and ``phase_errors`` (Figure 29).
     """
 
-    def __init__(self, run: _Run) -> None:
-        self.run = run
+    section: ClassVar[str | None] = "gait"
+
+    def begin(self, ctx: RunContext) -> None:
+        self.ctx = ctx
+        self._started = False
+        self.result_: dict[str, Any] = {}
         self.summary: dict[str, Any] = {}
         self.strikes: np.ndarray | None = None
         self.series_: dict | None = None
@@ -140,7 +151,7 @@ class GaitStage:
         self._n_rows = 0
         self._table: CsvTable | None = None
         self.frame_phase = None  # SpillColumns of the per-frame reference phase
-        bins = run.config.pipeline.phase_bins
+        bins = ctx.config.pipeline.phase_bins
         self.profiles: dict[str, PhaseProfile] = {}
         self._bins = bins
         self._stride_stats = None  # median/mean/std of the accepted strides, s
@@ -150,34 +161,35 @@ class GaitStage:
 
     # -- before the segments -----------------------------------------------------------------
 
-    def prelude(self) -> None:
+    def _prelude(self) -> None:
         """Heel strikes, stride statistics, and which rows gait.csv has."""
         from vdga.gait import label_phase
 
-        run = self.run
+        run = self.ctx
+        report = run.report
         cfg = run.config.gait
         summ = self.summary
         if run.fsr is not None:
             try:
                 strikes, det = self._detect()
             except InputError as exc:
-                run.skip(f"heel strikes: {exc}")
+                report.skip(f"heel strikes: {exc}")
             else:
                 self.strikes = strikes
                 summ["fsr_threshold_v"] = float(det["threshold_v"])
                 summ["heel_strikes"] = int(strikes.size)
                 summ["heel_strikes_rejected"] = int(det["rejected"])
                 if strikes.size < 2:
-                    run.skip("phase labels: fewer than 2 heel strikes")
+                    report.skip("phase labels: fewer than 2 heel strikes")
         else:
-            run.skip("phase labels and heel strikes: no FSR")
+            report.skip("phase labels and heel strikes: no FSR")
         if run.imu is not None:
             self.rows = "imu"
         elif run.fsr is not None:
             self.rows = "fsr"
-            run.notes.append("gait.csv has one row per FSR sample (no IMU in the recording)")
+            report.note("gait.csv has one row per FSR sample (no IMU in the recording)")
         else:
-            run.skip("gait.csv: no IMU and no FSR")
+            report.skip("gait.csv: no IMU and no FSR")
             return
         summ["rows"] = self.rows
         if self.labelling:
@@ -222,7 +234,7 @@ class GaitStage:
         detection on the whole signal)."""
         from vdga.gait import HeelStrikeDetector, parse_fsr_threshold
 
-        run = self.run
+        run = self.ctx
         cfg = run.config.gait
         fsr = run.fsr
         kw = {"hysteresis_v": cfg.fsr_hysteresis_v, "refractory_s": cfg.refractory_s}
@@ -246,11 +258,20 @@ class GaitStage:
     # -- one segment ---------------------------------------------------------------------------
 
     def segment(self, data: SegmentData) -> None:
-        """Labels, phase estimate, gait.csv rows and result columns of one segment."""
+        """Labels, phase estimate, gait.csv rows and result columns of one segment (at the
+        first one, the prelude first)."""
+        if not self._started:
+            self._started = True
+            with self.ctx.report.timed("gait"):
+                self._prelude()
+        with self.ctx.report.timed("gait"):
+            self._segment(data)
+
+    def _segment(self, data: SegmentData) -> None:
         from vdga.gait import label_phase, label_walk
         from vdga.pipeline._phase_model import ErrorColumn, recording_walk
 
-        run = self.run
+        run = self.ctx
         cfg = run.config.gait
         self.series_ = None
         if self.rows is None:
@@ -264,11 +285,11 @@ class GaitStage:
         walk = None
         if self.rows == "imu":
             ground = (
-                ground_series(data.frames, run.mount.timeshift_cam_imu_s if run.mount else 0.0)
+                ground_series(data.frames, run.timeshift_cam_imu_s)
                 if data.frames is not None
                 else None
             )
-            walk = recording_walk(run, data, ground, self.strikes)
+            walk = recording_walk(run.recording.name, data, ground, self.strikes)
         phase_ref_all = np.full(rows_all.shape, np.nan)
         labels = None
         if self.labelling:
@@ -293,7 +314,7 @@ class GaitStage:
         truth_ref = self._truth(data, rt)
         if truth_ref is not None:
             if self.truth_errors is None:
-                self.truth_errors = ErrorColumn(run, "err_truth_labels")
+                self.truth_errors = ErrorColumn(run.store, "err_truth_labels")
             self.truth_errors.add(truth_ref, phase_ref)
         phase_est = None
         if walk is not None and self.model is not None:
@@ -313,13 +334,13 @@ class GaitStage:
         """The reference phase at the segment's own depth frames (Figure 28)."""
         from vdga.gait import label_phase
 
-        run = self.run
+        run = self.ctx
         cfg = run.config.gait
         if data.frames is None:
             return
         fr_t = data.frames["stamp_ns"][data.frames_core]
         if self.frame_phase is None:
-            self.frame_phase = run._store("frame_phase", {"phase": (np.float64, ())})
+            self.frame_phase = run.store("frame_phase", {"phase": (np.float64, ())})
         self.frame_phase.extend(
             phase=label_phase(
                 fr_t + run.shift_ns,
@@ -366,7 +387,7 @@ class GaitStage:
     ) -> None:
         """gait.csv rows of the segment's own rows, block by block (strings of a whole walk's
         rows, ~25 MB per 10 minutes, are never held)."""
-        run = self.run
+        run = self.ctx
         strikes = self.strikes
         c0, c1, _ = core.indices(rows_all.size)
         # The row nearest to each strike among the rows the segment read (its margins reach
@@ -414,7 +435,12 @@ class GaitStage:
     # -- after the segments --------------------------------------------------------------------
 
     def finish(self) -> dict[str, Any]:
-        """The ``gait`` summary and what the figures use."""
+        """The ``gait`` section of summary.json (what the figures use: :attr:`result_`)."""
+        with self.ctx.report.timed("gait"):
+            self.result_ = self._finish()
+        return self.result_.get("summary", {})
+
+    def _finish(self) -> dict[str, Any]:
         from vdga.gait import evaluate_strike_timing
 
         self.close()

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 import numpy as np
 
 from vdga.pipeline._frames import STATUS_CODES
-
-if TYPE_CHECKING:
-    from vdga.pipeline._process import _Run
 
 __all__ = ["FrameErrors", "ground_metrics", "match_stamps"]
 
@@ -54,13 +52,15 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(cross, dot))
 
 
-def ground_metrics(run: _Run) -> dict[str, Any]:
+def ground_metrics(frames, errors: FrameErrors | None = None) -> dict[str, Any]:
     """The ``ground`` section of summary.json (empty when there were no depth frames), from
-    the run's per-frame columns read back one or two at a time."""
-    frames = run.frames
-    n = frames.n if run.has_depth else 0
+    the run's per-frame columns (``frames``, a SpillColumns or None) read back one or two at
+    a time, with the errors against the truth when ``errors`` holds some."""
+    n = frames.n if frames is not None else 0
     if n == 0:
         return {}
+    from vdga.ground import inclinations_deg
+
     ok = frames.column("status") == STATUS_CODES["ok"]
     out: dict[str, Any] = {
         "frames": int(n),
@@ -73,8 +73,7 @@ def ground_metrics(run: _Run) -> dict[str, Any]:
     has_w = ok & np.all(np.isfinite(nw), axis=1)
     if has_w.any():
         nw = nw[has_w]
-        ix = np.degrees(np.arctan2(-nw[:, 1], nw[:, 2]))
-        iy = np.degrees(np.arctan2(nw[:, 0], nw[:, 2]))
+        ix, iy = inclinations_deg(nw)
         # Table 4 of the dissertation: mean +- std of the inclination about world x and y.
         out["inclination_deg"] = {
             "x": {"mean": float(ix.mean()), "std": float(ix.std())},
@@ -86,7 +85,6 @@ def ground_metrics(run: _Run) -> dict[str, Any]:
         # Figure 28's error: angle of each estimate to the walk's average normal.
         out["normal_to_mean_deg"] = _stats(_angle_deg(nw, np.broadcast_to(mean_n, nw.shape)))
     del nw
-    errors = run.frame_errors
     if errors is not None and errors.store is not None:
         out["vs_truth"] = errors.summary(ok, has_w)
     return out
@@ -105,8 +103,8 @@ class FrameErrors:
         "normal_c_err_deg": (np.float64, ()),
     }
 
-    def __init__(self, run: _Run) -> None:
-        self.run = run
+    def __init__(self, store: Callable[[str, dict], Any]) -> None:
+        self._new_store = store  # store(name, spec): a column file of the run
         self.store = None
         self.has_pose = False
 
@@ -116,7 +114,7 @@ class FrameErrors:
         if data.frames is None or truth is None or truth.ground_plane is None:
             return
         if self.store is None:
-            self.store = self.run._store("frame_errors", self._SPEC)
+            self.store = self._new_store("frame_errors", self._SPEC)
         fr = data.core("frames")
         nf = fr["stamp_ns"].size
         cols = {

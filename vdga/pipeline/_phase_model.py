@@ -19,7 +19,9 @@ import numpy as np
 from vdga._errors import VdgaError
 
 if TYPE_CHECKING:
-    from vdga.pipeline._process import _Run
+    from collections.abc import Callable
+
+    from vdga.pipeline._context import RunContext
 
 __all__ = ["PhaseModels", "recording_walk"]
 
@@ -43,10 +45,10 @@ def thin_rows(rows: np.ndarray, max_rows: int = MAX_TRAIN_ROWS) -> tuple[np.ndar
     return out, k
 
 
-def recording_walk(run: _Run, data, ground, strikes):
+def recording_walk(name: str, data, ground, strikes):
     """One segment's gait data as the gait area's GaitWalk (labelled from our strikes).
 
-    Its arrays are the segment's (views, no copies); ``label_walk(walk, run.config.gait)``
+    Its arrays are the segment's (views, no copies); ``label_walk(walk, config.gait)``
     gives the stage's phase labels, cached in the walk so the phase model reuses them.
     """
     from vdga.gait import GaitWalk
@@ -54,7 +56,7 @@ def recording_walk(run: _Run, data, ground, strikes):
     imu, fsr = data.imu, data.fsr
     empty_t, empty_v = np.zeros(0, np.int64), np.zeros(0)
     return GaitWalk(
-        name=run.recording.name,
+        name=name,
         stamp_ns=imu["t"],
         gyro_rad_s=imu["gyro"],
         accel_m_s2=imu["accel"],
@@ -71,8 +73,8 @@ class ErrorColumn:
     summarised at the end: what ``evaluate_phase`` gives on the whole walk's rows (the same
     errors in the same order), without the walk's reference and estimate in memory."""
 
-    def __init__(self, run: _Run, name: str) -> None:
-        self.run = run
+    def __init__(self, store: Callable[[str, dict], Any], name: str) -> None:
+        self._new_store = store  # store(name, spec): a column file of the run
         self.name = name
         self.store = None
         self.n_missing = 0
@@ -87,7 +89,7 @@ class ErrorColumn:
         both = labelled & np.isfinite(phase_pred)
         self.n_missing += int((labelled & ~both).sum())
         if self.store is None:
-            self.store = self.run._store(self.name, {"e": (np.float64, ())})
+            self.store = self._new_store(self.name, {"e": (np.float64, ())})
         self.store.extend(e=wrap_phase_error(phase_pred[both], phase_true[both]))
 
     def result(self) -> tuple[dict, np.ndarray]:
@@ -117,8 +119,8 @@ class PhaseModels:
     carried over, scored at the end from the column files (per model K: ``pred_K`` with its rows' stamps, tracked phase and
     cadence; its wrapped errors against the labels in ``err_raw_K`` / ``err_tracked_K``)."""
 
-    def __init__(self, run: _Run, stage) -> None:
-        self.run = run
+    def __init__(self, ctx: RunContext, stage) -> None:
+        self.run = run = ctx
         self.stage = stage
         self.models: list = []  # (name, PhaseModel, PhaseTracker or None)
         self.mode = "none"
@@ -134,7 +136,7 @@ class PhaseModels:
 
             model = load_model(run.model_path)
             if model.features.uses_ground and not (run.has_depth and run.frames.n >= 2):
-                run.skip(
+                run.report.skip(
                     f"phase estimate: model {run.model_path.name} needs ground features "
                     "and the recording has no ground estimates"
                 )
@@ -142,7 +144,7 @@ class PhaseModels:
             self.mode = "given"
             self._given = model
         elif not stage.labelling:
-            run.skip("phase estimate: no --gait-model and no phase labels to train one")
+            run.report.skip("phase estimate: no --gait-model and no phase labels to train one")
         else:
             self.mode = "self"
 
@@ -204,7 +206,7 @@ class PhaseModels:
         seg = data.seg
         if strides_train < pc.min_train_strides or (seg.whole and strides_test < 1):
             self.mode = "none"
-            run.skip(
+            run.report.skip(
                 f"self-trained phase model: {strides_train} training / {strides_test} test "
                 f"strides (need >= {pc.min_train_strides} and >= 1)"
             )
@@ -212,7 +214,7 @@ class PhaseModels:
         ground = walk.ground
         main_name = cfg.gait.features
         if FeatureSpec.parse(main_name).uses_ground and ground is None:
-            run.notes.append(
+            run.report.note(
                 f"phase model features {main_name!r} need depth; used 'imu' (no ground estimates)"
             )
             main_name = "imu"
@@ -298,7 +300,7 @@ class PhaseModels:
             else:
                 pred = predict_rows(model, walk, core, tracker=tracker, t0_ns=self.t0_ns)
             if k not in self.pred:
-                self.pred[k] = self.run._store(
+                self.pred[k] = self.run.store(
                     f"pred_{k}", {"t": (np.int64, ()), "phase": (np.float64, ()),
                                   "cadence": (np.float64, ())},
                 )  # fmt: skip
@@ -317,14 +319,14 @@ class PhaseModels:
 
     def _errors(self, key: tuple[str, int]) -> ErrorColumn:
         if key not in self.errors:
-            self.errors[key] = ErrorColumn(self.run, f"err_{key[0]}_{key[1]}")
+            self.errors[key] = ErrorColumn(self.run.store, f"err_{key[0]}_{key[1]}")
         return self.errors[key]
 
     # -- the end: scores ---------------------------------------------------------------------
 
     def finish(self, out: dict[str, Any]) -> None:
         if self.mode == "self" and not self._started:
-            self.run.skip("phase estimate: no --gait-model and no phase labels to train one")
+            self.run.report.skip("phase estimate: no --gait-model and no phase labels to train one")
         elif self.mode == "given" and self.models:
             self._finish_given(out)
         elif self.mode == "self":
@@ -359,7 +361,7 @@ class PhaseModels:
             report["by_features"] = {n: report["by_features"].get(n, why) for n in self.wanted}
             report["phase_column"] = self.main_name if self.main is not None else None
             summ["self_trained_model"] = report
-            run.skip(
+            run.report.skip(
                 f"self-trained phase model: {report['train_strides']} training / 0 test "
                 f"strides (need >= {pc.min_train_strides} and >= 1): not evaluated"
             )
@@ -403,7 +405,7 @@ class PhaseModels:
         report["phase_column"] = self.main_name if main_ok else None
         if max(self.thinned, default=1) > 1:
             report["training_rows_thinned_every"] = max(self.thinned)
-            run.notes.append(
+            run.report.note(
                 f"self-trained phase model: training rows thinned evenly to at most "
                 f"{MAX_TRAIN_ROWS} (every {max(self.thinned)}th) to bound memory"
             )

@@ -172,6 +172,26 @@ class SegmentData:
     frames_row0: int = 0
     truth: object | None = None
 
+    @classmethod
+    def read(cls, seg: Segment, stores: dict, ranges: dict, truth=None) -> SegmentData:
+        """The rows of ``seg`` (with its margins) of each of ``stores`` (``imu``, ``fsr``,
+        ``frames``: SpillColumns) that has ``ranges`` (:func:`stream_ranges`)."""
+
+        def rows(name: str) -> tuple[dict | None, slice, int]:
+            if name not in ranges or stores.get(name) is None:
+                return None, slice(0, 0), 0
+            (lo, hi), (c0, c1) = ranges[name][seg.index]
+            return stores[name].read(lo, hi), slice(c0 - lo, c1 - lo), c0
+
+        imu, imu_core, imu_row0 = rows("imu")
+        fsr, fsr_core, fsr_row0 = rows("fsr")
+        frames, frames_core, frames_row0 = rows("frames")
+        return cls(
+            seg, imu=imu, imu_core=imu_core, imu_row0=imu_row0, fsr=fsr, fsr_core=fsr_core,
+            fsr_row0=fsr_row0, frames=frames, frames_core=frames_core, frames_row0=frames_row0,
+            truth=truth,
+        )  # fmt: skip
+
     def core(self, name: str) -> dict | None:
         """The segment's own rows of ``imu``, ``fsr`` or ``frames`` (views)."""
         arrays = getattr(self, name)
