@@ -10,7 +10,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vdga.conventions import FrameStatus
-from vdga.pipeline import DEFAULT_MAX_EXTRAPOLATION_S, GroundPass, camera_orientations
+from vdga.geometry import DEFAULT_MAX_EXTRAPOLATION_S, camera_orientations
+from vdga.ground import GroundPass
 
 from ._make import R_WC, T0_NS, Walk, write_walk
 
@@ -228,8 +229,8 @@ def test_gait_features_take_a_nan_world_normal_as_missing():
 
 def test_a_second_run_gives_what_a_new_pass_gives(tmp_path):
     """run() starts afresh: same rows and counters on the same input, not accumulated."""
+    from vdga.ground import GroundPass
     from vdga.io import open_recording, read_mount
-    from vdga.pipeline import GroundPass
     from vdga.records import StreamKind
 
     path, mount_path = write_walk(tmp_path / "w.bag", Walk(duration_s=1.0))

@@ -32,7 +32,7 @@ def _stderr_progress(label: str, enabled: bool):
 
 
 def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
-    """The ground pass (:class:`vdga.pipeline.GroundPass`) over a recording's depth frames.
+    """The ground pass (:class:`vdga.ground.GroundPass`) over a recording's depth frames.
 
     The raw IMU orientation gives the gravity prior and the world normal (no tilt
     correction). A frame outside the IMU's range by more than
@@ -55,7 +55,7 @@ def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
     import numpy as np
 
     from vdga.gait import GroundSeries
-    from vdga.pipeline import GroundPass
+    from vdga.ground import GroundPass
     from vdga.records import StreamKind
 
     camera = rec.camera or mount.camera
@@ -90,7 +90,7 @@ def ground_from_csv(path: Path, imu, mount):
 
     from vdga._errors import InputError
     from vdga.gait import GroundSeries
-    from vdga.pipeline import camera_orientations
+    from vdga.geometry import camera_orientations
 
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))

@@ -13,7 +13,10 @@ _EXPORTS = {
     "PinholeCamera": "vdga.geometry._camera",
     "CheckerboardTarget": "vdga.geometry._mount",
     "MountCalibration": "vdga.geometry._mount",
+    "DEFAULT_MAX_EXTRAPOLATION_S": "vdga.geometry._interp",
+    "DEFAULT_MAX_GAP_S": "vdga.geometry._interp",
     "camera_orientation": "vdga.geometry._interp",
+    "camera_orientations": "vdga.geometry._interp",
     "interpolate_orientation": "vdga.geometry._interp",
     "TiltBiasCorrector": "vdga.geometry._tilt",
     "GyroOrientationSmoother": "vdga.geometry._smooth",
@@ -24,7 +27,13 @@ __all__ = sorted(_EXPORTS)
 
 if TYPE_CHECKING:  # for type checkers and IDEs only
     from vdga.geometry._camera import PinholeCamera  # noqa: F401
-    from vdga.geometry._interp import camera_orientation, interpolate_orientation  # noqa: F401
+    from vdga.geometry._interp import (  # noqa: F401
+        DEFAULT_MAX_EXTRAPOLATION_S,
+        DEFAULT_MAX_GAP_S,
+        camera_orientation,
+        camera_orientations,
+        interpolate_orientation,
+    )
     from vdga.geometry._mount import CheckerboardTarget, MountCalibration  # noqa: F401
     from vdga.geometry._smooth import GyroOrientationSmoother, smooth_if_consistent  # noqa: F401
     from vdga.geometry._tilt import TiltBiasCorrector  # noqa: F401

@@ -9,7 +9,20 @@ from vdga._errors import InputError
 from vdga.conventions import NS_PER_S
 from vdga.geometry._mount import MountCalibration
 
-__all__ = ["camera_orientation", "interpolate_orientation"]
+__all__ = [
+    "DEFAULT_MAX_EXTRAPOLATION_S",
+    "DEFAULT_MAX_GAP_S",
+    "camera_orientation",
+    "camera_orientations",
+    "interpolate_orientation",
+]
+
+#: How far (s) past the IMU's first/last sample a frame's orientation is clamped to it: five
+#: periods of a 100 Hz IMU (the dissertation's 34.9 ms timeshift alone puts a frame's instant
+#: that far from the IMU's first or last sample). Beyond it a frame has no orientation.
+DEFAULT_MAX_EXTRAPOLATION_S = 0.05
+#: Longest IMU gap (s) an orientation is interpolated across.
+DEFAULT_MAX_GAP_S = 0.1
 
 
 def _clean(stamp_ns, quat_xyzw):
@@ -110,3 +123,64 @@ def camera_orientation(
     gap = (t[j] - t[j - 1]) / NS_PER_S if t.size > 1 else np.zeros(qa.size)
     valid = (qa >= t[0]) & (qa <= t[-1]) & (gap <= max_gap_s)
     return R_wc, (valid[0] if cam.ndim == 0 else valid)
+
+
+def camera_orientations(
+    imu_stamp_ns: np.ndarray,
+    imu_quat_xyzw: np.ndarray,
+    cam_stamp_ns: np.ndarray,
+    mount: MountCalibration,
+    *,
+    max_extrapolation_s: float = DEFAULT_MAX_EXTRAPOLATION_S,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+) -> np.ndarray:
+    """The camera's world orientation ``R_WC = R_WS(t_cam + timeshift) R_SC`` per frame.
+
+    Only the IMU samples around the queries are interpolated (a window found by bisection),
+    so a batch costs the same on a 10-minute series as on a 10-second one.
+
+    Parameters
+    ----------
+    imu_stamp_ns : ndarray, shape (N,), int64
+        IMU stamps (IMU clock), nanoseconds, increasing.
+    imu_quat_xyzw : ndarray, shape (N, 4)
+        ``R_WS`` (x, y, z, w); non-finite or zero rows are skipped.
+    cam_stamp_ns : ndarray, shape (B,), int64
+        Camera stamps of the frames, nanoseconds.
+    mount : MountCalibration
+    max_extrapolation_s : float
+        Queries outside the IMU's range by at most this much take the nearest sample's
+        orientation; farther ones have none (the ground pass's decision, docs/ground.md).
+    max_gap_s : float
+        Inside the range, queries across an IMU gap longer than this have none.
+
+    Returns
+    -------
+    ndarray, shape (B, 3, 3)
+        ``R_WC``; NaN matrices where there is no orientation.
+    """
+    stamps = np.asarray(cam_stamp_ns, dtype=np.int64).reshape(-1)
+    out = np.full((stamps.size, 3, 3), np.nan)
+    t = np.asarray(imu_stamp_ns, dtype=np.int64)
+    if stamps.size == 0 or t.size == 0:
+        return out
+    q = stamps + np.int64(round(mount.timeshift_cam_imu_s * NS_PER_S))
+    # The window: a few samples of margin around the queries' range.
+    lo = max(int(np.searchsorted(t, q.min(), side="right")) - 3, 0)
+    hi = min(int(np.searchsorted(t, q.max(), side="left")) + 3, t.size)
+    ts, qs = t[lo:hi], np.asarray(imu_quat_xyzw, dtype=np.float64)[lo:hi]
+    fin = np.isfinite(qs).all(axis=1) & (np.linalg.norm(qs, axis=1) > 1e-9)
+    ts, qs = ts[fin], qs[fin]
+    if ts.size == 0:
+        return out
+    R_WC, valid = camera_orientation(ts, qs, stamps, mount, max_gap_s=max_gap_s)
+    valid = np.atleast_1d(valid)
+    tol = round(max_extrapolation_s * NS_PER_S)
+    # camera_orientation's range is the window's; the window reaches the series' ends
+    # whenever a query lies beyond them, so these are the ends of the whole series.
+    inside = (q >= ts[0]) & (q <= ts[-1])
+    near_end = ~inside & (q >= ts[0] - tol) & (q <= ts[-1] + tol)
+    # camera_orientation clamps outside the range: the nearest sample's orientation.
+    valid = (valid & inside) | near_end
+    out[valid] = R_WC.as_matrix().reshape(-1, 3, 3)[valid]
+    return out

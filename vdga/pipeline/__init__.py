@@ -3,14 +3,16 @@
 ``process_recording`` makes one recording's outputs (DESIGN.md "Processing outputs":
 ground.csv, gait.csv, summary.json, recording.rrd, figures/, config.yaml) in one streaming pass;
 ``process_study`` does it for every recording of a folder (worker processes or a Dask cluster),
-skipping those already up to date, and writes the study table ``study.csv``. ``GroundPass``
-(``ground_table`` for a whole recording) is the ground pass every command shares.
+skipping those already up to date, and writes the study table ``study.csv``.
+``ground_table`` runs the ground pass every command shares (:class:`vdga.ground.GroundPass`)
+over a whole recording.
 
 A run is a :class:`StreamingPass` and then stages over time segments, each a :class:`Stage`
 (``begin(ctx)``, ``segment(data)``, ``finish()`` -> its section of summary.json) seeing only
 the frozen :class:`RunContext` (docs/pipeline.md).
 """
 
+from vdga.config import PipelineConfig
 from vdga.pipeline._batch import (
     STUDY_COLUMNS,
     RecordingTask,
@@ -20,17 +22,9 @@ from vdga.pipeline._batch import (
     process_study,
     run_task,
 )
-from vdga.pipeline._config import PipelineConfig
 from vdga.pipeline._context import RunContext, RunReport, Stage
 from vdga.pipeline._gait_stage import GaitStage
-from vdga.pipeline._ground_pass import (
-    DEFAULT_MAX_EXTRAPOLATION_S,
-    GroundPass,
-    GroundRow,
-    camera_orientations,
-    ground_table,
-    imu_orientation_series,
-)
+from vdga.pipeline._ground_pass import ground_table, imu_orientation_series
 from vdga.pipeline._outputs import MARKER_NAME, OutputFolder, read_marker
 from vdga.pipeline._pass import StreamingPass
 from vdga.pipeline._process import ProcessResult, process_recording
@@ -38,13 +32,10 @@ from vdga.pipeline._report import format_study, format_summary
 from vdga.pipeline._stages import GroundCsvStage, SeriesStage, TiltStage, TruthStage
 
 __all__ = [
-    "DEFAULT_MAX_EXTRAPOLATION_S",
     "MARKER_NAME",
     "STUDY_COLUMNS",
     "GaitStage",
     "GroundCsvStage",
-    "GroundPass",
-    "GroundRow",
     "OutputFolder",
     "PipelineConfig",
     "ProcessResult",
@@ -57,7 +48,6 @@ __all__ = [
     "StudyResult",
     "TiltStage",
     "TruthStage",
-    "camera_orientations",
     "find_recordings",
     "format_study",
     "format_summary",

@@ -108,7 +108,7 @@ class RunContext:
         The pass's IMU (``t``, ``quat``, ``gyro``, ``accel``) and FSR (``t``, ``v``) series,
         cleaned (usable rows, increasing stamps); None without usable samples.
     frames : SpillColumns
-        The per-frame results (:class:`vdga.pipeline._frames.FrameColumns`' names).
+        The per-frame results (:class:`vdga.ground.FrameColumns`' names).
     has_depth : bool
         Whether the depth stream was estimated (False: ``frames`` is empty).
     segments : list of Segment

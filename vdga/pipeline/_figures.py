@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from vdga.pipeline._frames import STATUS_CODES
+from vdga.ground import STATUS_CODES
 
 if TYPE_CHECKING:
     from vdga.pipeline._gait_stage import GaitStage

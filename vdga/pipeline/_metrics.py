@@ -7,7 +7,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from vdga.pipeline._frames import STATUS_CODES
+from vdga.ground import STATUS_CODES
 
 __all__ = ["FrameErrors", "ground_metrics", "match_stamps"]
 

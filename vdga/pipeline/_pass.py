@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from vdga.conventions import NS_PER_S, FrameStatus
+from vdga.ground import STATUS_CODES
 from vdga.pipeline._context import RunReport
-from vdga.pipeline._frames import STATUS_CODES
 from vdga.pipeline._spill import SpillColumns
 from vdga.records import StreamKind
 
@@ -223,7 +223,7 @@ class StreamingPass:
         return self._gp.orientations(b["t"], b["quat"], stamps_ns)
 
     def _start_depth(self, total: int, imu_count: int) -> None:
-        from vdga.pipeline._ground_pass import GroundPass
+        from vdga.ground import GroundPass
 
         cfg = self.config
         self._gp = GroundPass(

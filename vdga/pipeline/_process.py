@@ -34,8 +34,8 @@ from vdga._errors import RecordingError, VdgaError
 from vdga._log import logger
 from vdga.config import VdgaConfig, config_hash, dump_config
 from vdga.geometry import MountCalibration
+from vdga.ground import STATUS_CODES, FrameColumns
 from vdga.pipeline._context import RunContext, RunReport
-from vdga.pipeline._frames import STATUS_CODES, FrameColumns
 from vdga.pipeline._outputs import OutputFolder, file_sha256, input_fingerprint
 from vdga.pipeline._pass import PassResult, StreamingPass
 from vdga.pipeline._segments import Segment, SegmentData, plan_segments, row_edges, stream_ranges

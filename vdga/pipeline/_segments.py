@@ -154,7 +154,7 @@ class SegmentData:
     fsr : dict or None
         ``t`` (k,) int64 ns, ``v`` (k,) volts; ``fsr_core`` its own rows.
     frames : dict or None
-        The per-frame columns (:class:`vdga.pipeline._frames.FrameColumns`' names), camera
+        The per-frame columns (:class:`vdga.ground.FrameColumns`' names), camera
         clock; ``frames_core`` its own rows, ``frames_row0`` the first one's index in the run.
     truth : TruthSeries or None
         The simulator's truth around the segment.

@@ -311,7 +311,7 @@ class _Orientation:
 
     Holds either a whole recording's IMU series (``vdga view``) or a bounded history of the
     newest samples (live), and asks the ground pass's
-    :func:`vdga.pipeline.camera_orientations` (one frame's cost does not grow with the
+    :func:`vdga.geometry.camera_orientations` (one frame's cost does not grow with the
     recording). A query up to ``max_extrapolation_s`` outside the samples takes the nearest
     one (live: the newest sample lags the frame); beyond that there is no orientation.
     """
@@ -336,7 +336,7 @@ class _Orientation:
             self._q = np.concatenate([self._q, q])[-self.maxlen :]
 
     def R_WC(self, cam_stamp_ns: int, mount: MountCalibration) -> np.ndarray | None:
-        from vdga.pipeline import camera_orientations
+        from vdga.geometry import camera_orientations
 
         if self._t.size == 0:
             return None
@@ -469,14 +469,14 @@ class _Processor:
         self.orientation = _Orientation()
         self.ground = None
         if ground:
-            from vdga.pipeline import GroundPass
+            from vdga.ground import GroundPass
 
             # The ground pass's per-frame part (what vdga ground / process / gait run).
             self.ground = GroundPass(camera=camera, mount=mount, random_state=0)
         self.truth_pose = truth.camera_pose if truth is not None else None
         if imu_series is not None:
             # The whole recording's series: no history bound, and the ground pass's end rule.
-            from vdga.pipeline import DEFAULT_MAX_EXTRAPOLATION_S
+            from vdga.geometry import DEFAULT_MAX_EXTRAPOLATION_S
 
             self.orientation = _Orientation(
                 maxlen=len(imu_series[0]) + 1, max_extrapolation_s=DEFAULT_MAX_EXTRAPOLATION_S
