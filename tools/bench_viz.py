@@ -34,8 +34,8 @@ def _simulate(path: Path, duration_s: float, terrain: str) -> None:
 def _run_once(
     recording: Path, rrd: Path | None, image_every: int, max_rate: float | None
 ) -> tuple[float, float, dict]:
+    from vdga.pipeline import BagSource, run_stream
     from vdga.viz import NullVisualizer, RerunVisualizer, open_recording_stream
-    from vdga.viz._live import BagSource, run_stream
 
     with BagSource(recording, preload_series=True) as src:
         t0 = time.perf_counter()

@@ -59,8 +59,8 @@ def _free_port() -> int:
 
 def make_rrd(recording: Path, rrd: Path, max_rate: float) -> None:
     """Process a recording into an .rrd as ``vdga view`` does."""
+    from vdga.pipeline import BagSource, run_stream
     from vdga.viz import RerunVisualizer, open_recording_stream
-    from vdga.viz._live import BagSource, run_stream
 
     with BagSource(recording, preload_series=True) as src:
         rec, _ = open_recording_stream(save=rrd, recording_name=recording.name)

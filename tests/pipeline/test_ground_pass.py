@@ -54,9 +54,8 @@ def four_callers(sim_walk_level, tmp_path_factory):
     from vdga.cli._gait import load_walk
     from vdga.config import VdgaConfig
     from vdga.io import open_recording, read_mount
-    from vdga.pipeline import ground_table, process_recording
+    from vdga.pipeline import BagSource, ground_table, process_recording, run_stream
     from vdga.viz import NullVisualizer
-    from vdga.viz._live import BagSource, run_stream
 
     path, res = sim_walk_level
     mount = read_mount(res.mount_path)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from vdga._errors import InputError
+from vdga.pipeline import BagSource, DropQueue, LiveStats, parse_source, run_stream
 from vdga.records import DepthFrame, ImuSample
 from vdga.viz import NullVisualizer, Paths, RerunVisualizer, open_recording_stream, read_rrd_summary
-from vdga.viz._live import BagSource, DropQueue, LiveStats, parse_source, run_stream
 
 from ._walk import HEIGHT_M, PITCH_DEG, T0_NS, write_walk
 
@@ -152,3 +152,28 @@ def test_sim_source_streams_a_fresh_walk():
         stats = run_stream(src, NullVisualizer(), max_frames=20)
     assert stats.frames_processed == 20 and stats.frames_ok >= 15
     assert stats.samples_read > 0  # IMU/FSR streamed, not preloaded
+
+
+def test_without_a_mount_the_true_pose_is_shown_as_truth_only(walk, tmp_path):
+    """No mount: no orientation estimate, so no camera pose, no plane patch and no world
+    inclinations; the recording's true camera pose is in the truth trajectory only (it used
+    to be taken as the orientation, i.e. shown as the estimate)."""
+    import shutil
+
+    bag = tmp_path / "nomount.bag"
+    shutil.copy(walk, bag)  # without the sidecar mount
+    rrd = tmp_path / "view.rrd"
+    rec, _ = open_recording_stream(save=rrd)
+    viz = RerunVisualizer(rec)
+    with BagSource(bag, preload_series=True) as src:
+        assert src.mount is None
+        stats = run_stream(src, viz)
+    viz.close()
+    rec.disconnect()
+    assert stats.frames_processed == 45
+    assert "world frame: no mount calibration (no world normals)" in stats.skipped
+    s = read_rrd_summary(rrd)
+    assert s.rows.get(Paths.CAMERA, 0) == 0 and s.rows.get(Paths.PLANE, 0) == 0
+    assert s.rows[Paths.DEPTH] == 45 and s.rows[Paths.trajectory("truth")] == 1
+    # No world normal without the orientation: no inclination sample is logged.
+    assert s.rows.get(Paths.INCL_X, 0) == 0

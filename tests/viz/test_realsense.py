@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 
 from vdga._errors import InputError
-from vdga.records import DepthFrame, ImuSample, IntensityFrame
-from vdga.viz._live import parse_source
-from vdga.viz._realsense import (
+from vdga.io._realsense import (
     ImuPairer,
     RealSenseSource,
     camera_from_intrinsics,
@@ -19,6 +17,8 @@ from vdga.viz._realsense import (
     frameset_to_records,
     import_pyrealsense2,
 )
+from vdga.pipeline import parse_source
+from vdga.records import DepthFrame, ImuSample, IntensityFrame
 
 # Stream ids of a fake pyrealsense2 (the SDK's are enum members compared by ==).
 _RS = SimpleNamespace(stream=SimpleNamespace(depth=1, infrared=2, accel=3, gyro=4))

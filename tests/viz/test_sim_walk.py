@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vdga.io import open_recording
+from vdga.pipeline import BagSource, run_stream
 from vdga.viz import (
     Paths,
     RerunVisualizer,
@@ -12,7 +13,6 @@ from vdga.viz import (
     read_rrd_series,
     read_rrd_summary,
 )
-from vdga.viz._live import BagSource, run_stream
 
 
 def test_level_walk_views_match_the_simulator(sim_walk_level, tmp_path):

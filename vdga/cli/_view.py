@@ -159,8 +159,8 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga view walk.bag --save walk.rrd
         """
+        from vdga.pipeline import BagSource, run_stream
         from vdga.viz import RerunVisualizer
-        from vdga.viz._live import BagSource, run_stream
 
         if rec.suffix == ".rrd":
             _show_rrd(rec, json_out)
@@ -225,8 +225,8 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga live --source sim:hallway --realtime --save live.rrd --json
         """
+        from vdga.pipeline import parse_source, run_stream
         from vdga.viz import RerunVisualizer
-        from vdga.viz._live import parse_source, run_stream
 
         if save is not None:
             from vdga.cli._paths import check_output

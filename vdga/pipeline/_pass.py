@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from vdga.conventions import NS_PER_S, FrameStatus
+from vdga.conventions import NS_PER_S
 from vdga.ground import STATUS_CODES
 from vdga.pipeline._context import RunReport
 from vdga.pipeline._spill import SpillColumns
@@ -249,6 +249,8 @@ class StreamingPass:
 
     def _frames(self, batch: list) -> None:
         """Estimate the ground of a batch of depth frames, write their rows, log them."""
+        from vdga.viz import log_ground_frame
+
         perf = time.perf_counter
         st = self._st
         gp, viz, frames = self._gp, self.viz, self.frames
@@ -271,16 +273,7 @@ class StreamingPass:
             # here; the series are complete.
             if r.stamp_ns >= self._next_viz_ns:
                 self._next_viz_ns = r.stamp_ns + self._viz_period_ns
-                if row.has_orientation:
-                    T = np.eye(4)
-                    T[:3, :3] = R_WC_all[k]
-                    # No odometry here: the camera sits at its height above the origin.
-                    T[2, 3] = row.height_m if row.status == FrameStatus.OK else 0.0
-                    viz.log_camera_pose(r.stamp_ns, T)
-                    viz.log_plane(r.stamp_ns, row.normal_w, row.height_m, T)
-                viz.log_depth(r.stamp_ns, r.depth_m)
-                if row.plane is not None:
-                    viz.log_cloud(r.stamp_ns, gp.estimator_.points_c_, gp.estimator_.inlier_mask_)
+                log_ground_frame(viz, r, row, R_WC_all[k], gp.estimator_)
             f2 = perf()
             frames.append(
                 stamp_ns=r.stamp_ns, status=STATUS_CODES[row.status], normal_w=row.normal_w,

@@ -2,10 +2,12 @@
 
 ``RerunVisualizer`` logs to a ``rerun.RecordingStream`` given by the caller (never the global
 one); ``NullVisualizer`` has the same methods and does nothing. Entity paths and the default
-layout live in one place, :class:`Paths` and :func:`blueprint`.
+layout live in one place, :class:`Paths` and :func:`blueprint`. The package only draws: the
+streaming engine of ``vdga view`` / ``vdga live`` is :func:`vdga.pipeline.run_stream`.
 """
 
 from vdga.viz._base import NullVisualizer, Visualizer
+from vdga.viz._frame import log_ground_frame
 from vdga.viz._inspect import RrdSummary, read_rrd_series, read_rrd_summary
 from vdga.viz._layout import APPLICATION_ID, SERIES_PATHS, TIMELINE, Paths, blueprint
 from vdga.viz._rerun import RerunVisualizer
@@ -24,6 +26,7 @@ __all__ = [
     "blueprint",
     "find_viewer",
     "has_display",
+    "log_ground_frame",
     "open_recording_stream",
     "read_rrd_series",
     "read_rrd_summary",

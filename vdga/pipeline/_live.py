@@ -1,14 +1,18 @@
 """Streaming processing with bounded latency: a reader thread, a bounded queue, a processor.
 
-The reader (a recording played back, the simulator, a RealSense camera) puts depth frames into
-a queue of ``queue_frames`` slots. In live mode, when processing falls behind, the *oldest*
-queued frame is dropped and counted, so the queue never grows and the frame being processed
-is at most ``queue_frames`` frames old. In lossless mode (``vdga view``: a recording shown
-whole) the reader blocks instead. IMU, FSR, camera-info and intensity records go through a
-second bounded queue and are logged in batches.
+The engine of ``vdga view`` and ``vdga live``. The reader (a source of
+:mod:`vdga.pipeline._sources`: a recording played back, the simulator, a RealSense camera)
+puts depth frames into a queue of ``queue_frames`` slots. In live mode, when processing falls
+behind, the *oldest* queued frame is dropped and counted, so the queue never grows and the
+frame being processed is at most ``queue_frames`` frames old. In lossless mode (``vdga view``:
+a recording shown whole) the reader blocks instead. IMU, FSR, camera-info and intensity records
+go through a second bounded queue and are logged in batches.
 
-Per frame the processor fits the ground (:class:`vdga.ground.NormalRansacGround`) with the
-IMU's gravity prior and logs depth, cloud, plane, camera pose and the ground series.
+Per frame the processor fits the ground (:class:`vdga.ground.GroundPass`, the per-frame part
+every command runs) with the IMU's gravity prior; the visualizer draws it
+(:func:`vdga.viz.log_ground_frame`, the same views as ``vdga process``). The orientation comes
+from the IMU through the mount only: without a mount there is no pose and no world normal
+(the simulator's true pose is shown as the truth trajectory, never as the estimate).
 """
 
 from __future__ import annotations
@@ -17,10 +21,9 @@ import contextlib
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -34,19 +37,9 @@ from vdga.records import (
     ImuSample,
     IntensityFrame,
     Record,
-    StreamKind,
-    TopicMap,
 )
-from vdga.viz._base import Visualizer
 
-__all__ = [
-    "BagSource",
-    "DropQueue",
-    "LiveStats",
-    "Source",
-    "parse_source",
-    "run_stream",
-]
+__all__ = ["DropQueue", "LiveStats", "run_stream"]
 
 
 # -- the bounded queue -------------------------------------------------------------------
@@ -122,185 +115,6 @@ class DropQueue:
     def __len__(self) -> int:
         with self._cond:
             return len(self._items)
-
-
-# -- sources -----------------------------------------------------------------------------
-
-
-class Source(Protocol):
-    """Where records come from. A context manager; :meth:`records` yields them in time order.
-
-    Attributes
-    ----------
-    name : str
-        Shown in the viewer.
-    camera : PinholeCamera or None
-        Intrinsics when known before the first record.
-    mount : MountCalibration or None
-        Camera-IMU mount (world-frame normals need it).
-    series : dict
-        Whole-recording series read up front (``imu``, ``fsr``, ``truth``); empty for a live
-        source, whose IMU and FSR come through :meth:`records`.
-    """
-
-    name: str
-    camera: PinholeCamera | None
-    mount: MountCalibration | None
-    series: dict[str, Any]
-
-    def __enter__(self) -> Source: ...
-    def __exit__(self, *exc: object) -> None: ...
-    def records(self) -> Iterator[Record]: ...
-
-
-class BagSource:
-    """A recording read with :func:`vdga.io.open_recording`.
-
-    Parameters
-    ----------
-    path : path
-        ROS1 ``.bag``, ROS2 bag folder or ``.mcap``.
-    mount : MountCalibration or path, optional
-        Default: ``<stem>.mount.yaml`` beside the recording when present.
-    topics : TopicMap
-    preload_series : bool
-        Read IMU, FSR and truth whole first (``vdga view``: heel strikes and phase labels need
-        the whole FSR series) and stream only camera records; otherwise stream everything.
-    """
-
-    def __init__(
-        self,
-        path: str | Path,
-        *,
-        mount: MountCalibration | str | Path | None = None,
-        topics: TopicMap | None = None,
-        preload_series: bool = False,
-    ) -> None:
-        self.path = Path(path)
-        self.name = self.path.name
-        self.topics = topics or TopicMap()
-        self.preload_series = preload_series
-        self._mount_arg = mount
-        self.mount: MountCalibration | None = None
-        self.camera: PinholeCamera | None = None
-        self.series: dict[str, Any] = {}
-        self._rec = None
-
-    def __enter__(self) -> BagSource:
-        from vdga.io import find_sidecar_mount, open_recording, read_mount
-
-        mount = self._mount_arg
-        if mount is None:
-            mount = find_sidecar_mount(self.path)
-        if mount is not None and not isinstance(mount, MountCalibration):
-            mount = read_mount(mount)
-        self.mount = mount
-        self._rec = open_recording(self.path, topics=self.topics).__enter__()
-        self.camera = self._rec.camera or (mount.camera if mount is not None else None)
-        if self.preload_series:
-            self.series = _read_series(self._rec)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._rec is not None:
-            self._rec.__exit__(None, None, None)
-            self._rec = None
-
-    def records(self) -> Iterator[Record]:
-        kinds = {StreamKind.DEPTH, StreamKind.INTENSITY, StreamKind.CAM_INFO}
-        if not self.preload_series:
-            kinds |= {StreamKind.IMU, StreamKind.HEEL_PRESSURE}
-        present = {k for k in kinds if self._rec.has(k)}
-        yield from self._rec.stream(present, require=False)
-
-
-def _read_series(rec) -> dict[str, Any]:
-    """IMU, FSR (+ heel strikes, phase labels) and truth of a recording, as arrays."""
-    out: dict[str, Any] = {}
-    if rec.has(StreamKind.IMU):
-        imu = rec.read_imu()
-        ok = imu.finite
-        t = np.asarray(imu.stamp_ns, np.int64)[ok]
-        order = np.argsort(t, kind="stable")
-        keep = order[np.concatenate([[True], np.diff(t[order]) > 0])] if t.size else order
-        out["imu"] = (t[keep], imu.gyro_rad_s[ok][keep], imu.accel_m_s2[ok][keep],
-                      imu.quat_xyzw[ok][keep])  # fmt: skip
-    if rec.has(StreamKind.HEEL_PRESSURE):
-        t, v = rec.read_heel_pressure()
-        t = np.asarray(t, np.int64)
-        v = np.asarray(v, np.float64)
-        ok = np.isfinite(v)
-        t, v = t[ok], v[ok]
-        order = np.argsort(t, kind="stable")
-        t, v = t[order], v[order]
-        keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
-        out["fsr"] = (t[keep], v[keep])
-    out["truth"] = rec.read_truth()
-    return out
-
-
-class SimSource(BagSource):
-    """A walk simulated into a temporary recording, then played back (``--source sim``).
-
-    Parameters
-    ----------
-    terrain : str
-        Simulator preset (``level``, ``ramp:<deg>``, ``stairs``, ``clutter``, ``hallway``).
-    duration_s : float
-    seed : int
-    """
-
-    def __init__(
-        self, *, terrain: str = "hallway", duration_s: float = 10.0, seed: int = 1, **kw: Any
-    ) -> None:
-        import tempfile
-
-        self._tmp = tempfile.TemporaryDirectory(prefix="vdga-live-sim-")
-        super().__init__(Path(self._tmp.name) / "sim.bag", **kw)
-        self.terrain = terrain
-        self.duration_s = duration_s
-        self.seed = seed
-        self.name = f"sim:{terrain}"
-
-    def __enter__(self) -> SimSource:
-        from vdga.sim import WalkConfig, simulate_walk
-
-        result = simulate_walk(
-            self.path,
-            WalkConfig(terrain=self.terrain, duration_s=self.duration_s, seed=self.seed),
-        )
-        if self._mount_arg is None:
-            self._mount_arg = result.mount
-        super().__enter__()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        super().__exit__(*exc)
-        self._tmp.cleanup()
-
-
-def parse_source(spec: str, **kw: Any) -> Source:
-    """A source from ``bag:PATH``, ``sim[:TERRAIN]`` or ``realsense``.
-
-    Keyword arguments go to the source (``mount``, ``duration_s``...).
-    """
-    kind, _, arg = spec.partition(":")
-    if kind == "bag":
-        if not arg:
-            raise InputError("--source bag needs a path: bag:walk.bag")
-        kw.pop("duration_s", None)
-        kw.pop("seed", None)
-        return BagSource(arg, **kw)
-    if kind == "sim":
-        return SimSource(terrain=arg or "hallway", **kw)
-    if kind == "realsense":
-        from vdga.viz._realsense import RealSenseSource
-
-        kw.pop("duration_s", None)
-        kw.pop("seed", None)
-        kw.pop("preload_series", None)
-        return RealSenseSource(**kw)
-    raise InputError(f"unknown source {spec!r}: expected bag:PATH, sim[:TERRAIN] or realsense")
 
 
 # -- orientation -------------------------------------------------------------------------
@@ -450,16 +264,19 @@ class _Reader(threading.Thread):
 
 
 class _Processor:
-    """Consumer: ground fit and logging of each frame; batches of samples."""
+    """Consumer: ground fit and logging of each frame; batches of samples.
+
+    The orientation is the IMU's through the mount only (none without a mount): the
+    simulator's truth reaches the viewer as the truth trajectory, never as the estimate.
+    """
 
     def __init__(
         self,
-        viz: Visualizer,
+        viz,
         camera: PinholeCamera | None,
         mount: MountCalibration | None,
         ground: bool,
         stats: LiveStats,
-        truth: Any = None,
         imu_series: tuple[np.ndarray, ...] | None = None,
     ) -> None:
         self.viz = viz
@@ -473,7 +290,6 @@ class _Processor:
 
             # The ground pass's per-frame part (what vdga ground / process / gait run).
             self.ground = GroundPass(camera=camera, mount=mount, random_state=0)
-        self.truth_pose = truth.camera_pose if truth is not None else None
         if imu_series is not None:
             # The whole recording's series: no history bound, and the ground pass's end rule.
             from vdga.geometry import DEFAULT_MAX_EXTRAPOLATION_S
@@ -514,55 +330,35 @@ class _Processor:
             return None
         return self.orientation.R_WC(stamp_ns, self.mount)
 
-    def _truth_T(self, stamp_ns: int) -> np.ndarray | None:
-        if self.truth_pose is None or len(self.truth_pose.stamp_ns) == 0:
-            return None
-        t = self.truth_pose.stamp_ns
-        k = int(np.clip(np.searchsorted(t, stamp_ns), 0, len(t) - 1))
-        if k > 0 and abs(t[k - 1] - stamp_ns) < abs(t[k] - stamp_ns):
-            k -= 1
-        return self.truth_pose.values[k]
-
     def frame(self, arrived: float, r: DepthFrame) -> None:
+        from vdga.ground import inclinations_deg
+        from vdga.viz import log_ground_frame
+
         t_start = time.perf_counter()
-        viz = self.viz
         stats = self.stats
-        viz.log_depth(r.stamp_ns, r.depth_m)
         R_WC = self._R_WC(r.stamp_ns)
-        T_truth = self._truth_T(r.stamp_ns)
-        if R_WC is None and T_truth is not None:
-            R_WC = T_truth[:3, :3]
-        n_w = np.full(3, np.nan)
-        h = float("nan")
+        row = None
         if self.ground is not None and self.camera is not None:
             row = self.ground.frame(r, R_WC, camera=self.camera)
-            n_w, h = row.normal_w, row.height_m
             if row.status == FrameStatus.OK:
                 stats.frames_ok += 1
             elif row.status == FrameStatus.NO_PLANE:
                 stats.frames_no_plane += 1
             else:
                 stats.frames_invalid += 1
-            if row.plane is not None:
-                est = self.ground.estimator_
-                viz.log_cloud(r.stamp_ns, est.points_c_, est.inlier_mask_)
-        T = T_truth
-        if T is None and R_WC is not None:
-            T = np.eye(4)
-            T[:3, :3] = R_WC
-            T[2, 3] = h if h == h else 0.0  # no odometry: camera at its height over the origin
-        if T is not None:
-            viz.log_camera_pose(r.stamp_ns, T)
-            viz.log_plane(r.stamp_ns, n_w, h, T)
-        ix = float(np.degrees(np.arctan2(-n_w[1], n_w[2])))
-        iy = float(np.degrees(np.arctan2(n_w[0], n_w[2])))
-        viz.log_ground_series(r.stamp_ns, ix, iy, h)
+        log_ground_frame(
+            self.viz, r, row, R_WC, self.ground.estimator_ if row is not None else None
+        )
+        n_w = row.normal_w if row is not None else np.full(3, np.nan)
+        h = row.height_m if row is not None else float("nan")
+        ix, iy = inclinations_deg(n_w)
+        self.viz.log_ground_series(r.stamp_ns, float(ix), float(iy), h)
         stats.frames_processed += 1
         self.process_ms.append((time.perf_counter() - t_start) * 1e3)
         self.latencies.append((time.monotonic() - arrived) * 1e3)
 
 
-def _log_preloaded(viz: Visualizer, series: dict[str, Any], skipped: list[str]) -> None:
+def _log_preloaded(viz, series: dict[str, Any], skipped: list[str]) -> None:
     """Whole-recording series: IMU, FSR with heel strikes, phase labels, truth trajectory."""
     imu = series.get("imu")
     if imu is not None and len(imu[0]):
@@ -592,8 +388,8 @@ def _log_preloaded(viz: Visualizer, series: dict[str, Any], skipped: list[str]) 
 
 
 def run_stream(
-    source: Source,
-    viz: Visualizer,
+    source,
+    viz,
     *,
     realtime: bool = False,
     drop: bool | None = None,
@@ -609,9 +405,9 @@ def run_stream(
 
     Parameters
     ----------
-    source : Source
+    source : vdga.pipeline.Source
         An entered source (its ``records()`` is read on a second thread).
-    viz : Visualizer
+    viz : vdga.viz.Visualizer
     realtime : bool
         Pace the reader by the records' stamps (a recording behaves like the live sensor).
     drop : bool, optional
@@ -637,10 +433,7 @@ def run_stream(
     drop = realtime if drop is None else drop
     stats = LiveStats(realtime=realtime, lossless=not drop)
     series = source.series
-    proc = _Processor(
-        viz, source.camera, source.mount, ground, stats,
-        truth=series.get("truth"), imu_series=series.get("imu"),
-    )  # fmt: skip
+    proc = _Processor(viz, source.camera, source.mount, ground, stats, imu_series=series.get("imu"))
     if source.mount is None:
         stats.skipped.append("world frame: no mount calibration (no world normals)")
     if series:
