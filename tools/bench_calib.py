@@ -65,7 +65,7 @@ def run(scenario: str, seed: int, duration: float, workdir: Path) -> dict:
     from vdga.calib import CalibrationConfig, calibrate_mount, detect_sequence
     from vdga.io import open_recording, read_target
     from vdga.records import StreamKind
-    from vdga.sim._calibration import CalibrationSimConfig, simulate_calibration
+    from vdga.sim import CalibrationSimConfig, simulate_calibration
 
     cfg = CalibrationSimConfig(duration_s=duration, seed=seed, **SCENARIOS[scenario])
     bag = workdir / f"{scenario}_{seed}.bag"

@@ -35,8 +35,14 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vdga.geometry import PinholeCamera  # noqa: E402
-from vdga.ground import GroundConfig, NormalRansacGround  # noqa: E402
-from vdga.ground._synthetic import Box, Scene, camera_looking_down, render_depth_scene  # noqa: E402
+from vdga.ground import (  # noqa: E402  # noqa: E402
+    Box,
+    GroundConfig,
+    NormalRansacGround,
+    Scene,
+    camera_looking_down,
+    render_depth_scene,
+)
 
 
 def make_frames(camera: PinholeCamera, n: int, seed: int):

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vdga.cli._gait import DISSERTATION, load_walk
+from vdga.cli import DISSERTATION, load_walk
 from vdga.gait import (
     GaitConfig,
     GaitWalk,

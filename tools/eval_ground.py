@@ -267,8 +267,7 @@ def no_floor_frames(n: int = 60, seed: int = 3) -> dict:
     forward-looking camera, or a wall 0.4-0.9 m ahead with the floor out of view), with the
     gravity prior: the estimator must answer no_plane, not a wall or a distant plane."""
     from vdga.geometry import PinholeCamera
-    from vdga.ground import NormalRansacGround
-    from vdga.ground._synthetic import Box, Scene, camera_looking_down, render_depth_scene
+    from vdga.ground import Box, NormalRansacGround, Scene, camera_looking_down, render_depth_scene
 
     cam = PinholeCamera.from_fov(224, 171, 62.0, 45.0)
     rng = np.random.default_rng(seed)

@@ -35,7 +35,7 @@ def truth_at(truth, stamps):
 
 
 def evaluate(bag: Path, config=None, label: str = "kiss+imu") -> dict:
-    from vdga.cli._map import map_recording
+    from vdga.cli import map_recording
     from vdga.io import open_recording, read_mount
     from vdga.odometry import relative_pose_error, trajectory_errors
 

@@ -14,7 +14,24 @@ import typer
 
 from vdga._errors import VdgaError
 
-__all__ = ["app", "main"]
+__all__ = ["DISSERTATION", "app", "load_walk", "main", "map_recording"]
+
+#: Names of the subcommands' modules that tools use, imported when first used (PEP 562).
+_LAZY = {
+    "DISSERTATION": "vdga.cli._gait",
+    "load_walk": "vdga.cli._gait",
+    "map_recording": "vdga.cli._map",
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'vdga.cli' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
 
 app = typer.Typer(
     name="vdga",

@@ -59,7 +59,7 @@ def register(app: typer.Typer) -> None:
 
         from vdga._errors import InputError
         from vdga.config import load_config
-        from vdga.pipeline._bench import bench_stages, simulate_bench_recording
+        from vdga.pipeline import bench_stages, simulate_bench_recording
 
         cfg = load_config(config)
         with tempfile.TemporaryDirectory(prefix="vdga-bench-") as tmp:

@@ -64,8 +64,7 @@ def calibrate_accel_file(
     from vdga._errors import CalibrationError, RecordingError
     from vdga.calib import AccelBiasCalibrator
     from vdga.conventions import MAX_ACCEL_BIAS_M_S2
-    from vdga.io import open_recording, parse_topic_overrides, write_accel_bias
-    from vdga.io._topics import MSGTYPES
+    from vdga.io import MSGTYPES, open_recording, parse_topic_overrides, write_accel_bias
     from vdga.records import StreamKind
 
     tm = parse_topic_overrides([f"imu={imu_topic}"] if imu_topic else [])

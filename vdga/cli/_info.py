@@ -92,8 +92,7 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga info walk.bag --topic depth=/camera/depth/image_raw --json
         """
-        from vdga.io import load_topic_map, open_recording, parse_topic_overrides
-        from vdga.io._inspect import inspect_recording
+        from vdga.io import inspect_recording, load_topic_map, open_recording, parse_topic_overrides
 
         tm = load_topic_map(topic_map) if topic_map is not None else None
         tm = parse_topic_overrides(topic, base=tm)

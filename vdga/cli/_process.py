@@ -116,8 +116,7 @@ def _single(
 ) -> None:
     from vdga._errors import InputError
     from vdga.io import open_recording, sidecar_mount_path
-    from vdga.pipeline import RecordingTask, format_summary, process_recording
-    from vdga.pipeline._batch import up_to_date
+    from vdga.pipeline import RecordingTask, format_summary, process_recording, up_to_date
     from vdga.records import StreamKind
 
     task = RecordingTask(rec, out, mount, cfg, gait_model, force)

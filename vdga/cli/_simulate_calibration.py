@@ -46,7 +46,7 @@ def register(app: typer.Typer) -> None:
         Example: vdga simulate calibration -o calib.bag --duration 30 --weak-axis z
         """
         from vdga.cli._paths import check_output
-        from vdga.sim._calibration import CalibrationSimConfig, simulate_calibration
+        from vdga.sim import CalibrationSimConfig, simulate_calibration
 
         check_output(out, what="recording", exist_ok=False)
         cfg = CalibrationSimConfig(

@@ -14,9 +14,11 @@ from vdga.ground._config import GroundConfig
 from vdga.ground._estimator import GroundEstimator, NormalRansacGround
 from vdga.ground._pass import STATUS_CODES, FrameColumns, GroundPass, GroundRow
 from vdga.ground._plane import PlaneEstimate, inclinations_deg, plane_to_world
+from vdga.ground._synthetic import Box, Scene, camera_looking_down, render_depth_scene
 
 __all__ = [
     "STATUS_CODES",
+    "Box",
     "FrameColumns",
     "GroundConfig",
     "GroundEstimator",
@@ -24,6 +26,9 @@ __all__ = [
     "GroundRow",
     "NormalRansacGround",
     "PlaneEstimate",
+    "Scene",
+    "camera_looking_down",
     "inclinations_deg",
     "plane_to_world",
+    "render_depth_scene",
 ]

@@ -5,6 +5,7 @@ writer writes the same topics (and the simulator's ground truth).
 """
 
 from vdga.io._imu_bias import read_accel_bias, write_accel_bias
+from vdga.io._inspect import inspect_recording
 from vdga.io._kalibr import (
     find_sidecar_mount,
     read_mount,
@@ -15,10 +16,11 @@ from vdga.io._kalibr import (
 )
 from vdga.io._reader import Recording, open_recording, sniff_format
 from vdga.io._series import ImuSeries, StampedArray, TruthSeries
-from vdga.io._topics import TRUTH_TOPICS, load_topic_map, parse_topic_overrides
+from vdga.io._topics import MSGTYPES, TRUTH_TOPICS, load_topic_map, parse_topic_overrides
 from vdga.io._writer import RecordingWriter
 
 __all__ = [
+    "MSGTYPES",
     "TRUTH_TOPICS",
     "ImuSeries",
     "Recording",
@@ -26,6 +28,7 @@ __all__ = [
     "StampedArray",
     "TruthSeries",
     "find_sidecar_mount",
+    "inspect_recording",
     "load_topic_map",
     "open_recording",
     "parse_topic_overrides",
