@@ -18,7 +18,7 @@ from vdga.gait._evaluate import (
     wrap_phase_error,
 )
 from vdga.gait._features import FeatureSpec, GroundSeries, build_features
-from vdga.gait._heel_strike import BaseHeelStrikeDetector, HeelStrikeDetector
+from vdga.gait._heel_strike import BaseHeelStrikeDetector, HeelStrikeDetector, ImuHeelStrikeDetector
 from vdga.gait._labels import PhaseLabels, label_phase
 from vdga.gait._models import (
     MODEL_FORMAT_VERSION,
@@ -54,6 +54,7 @@ __all__ = [
     "GaitWalk",
     "GroundSeries",
     "HeelStrikeDetector",
+    "ImuHeelStrikeDetector",
     "MlpPhasorRegressor",
     "OnlinePhaseEstimator",
     "PhaseErrors",

@@ -183,6 +183,8 @@ class GaitStage:
                     report.skip("phase labels: fewer than 2 heel strikes")
         else:
             report.skip("phase labels and heel strikes: no FSR")
+        if (self.strikes is None or self.strikes.size < 2) and run.imu is not None:
+            self._imu_fallback()
         if run.imu is not None:
             self.rows = "imu"
         elif run.fsr is not None:
@@ -216,6 +218,27 @@ class GaitStage:
 
         self.model = PhaseModels(run, self)
         self._table = CsvTable(run.work / "gait.csv", GAIT_COLUMNS)
+
+    def _imu_fallback(self) -> None:
+        """Heel strikes from the shank IMU when the FSR is missing or gives none (dead, flat):
+        ``vdga.gait.ImuHeelStrikeDetector`` (docs/gait.md), said in the summary and notes."""
+        from vdga.gait import ImuHeelStrikeDetector
+
+        run = self.ctx
+        imu = run.imu.read(0, run.imu.n, ["t", "gyro", "accel"])
+        try:
+            det = ImuHeelStrikeDetector().detect(imu["t"], imu["gyro"], imu["accel"])
+        except InputError as exc:
+            run.report.skip(f"heel strikes from the IMU: {exc}")
+            return
+        if det.heel_strikes_ns_.size < 2:
+            return
+        self.strikes = det.heel_strikes_ns_
+        self.summary["heel_strikes"] = int(self.strikes.size)
+        self.summary["heel_strike_source"] = "imu_fallback"
+        run.report.note(
+            f"heel strikes from the shank IMU (no usable FSR): {self.strikes.size} strikes"
+        )
 
     @property
     def labelling(self) -> bool:
