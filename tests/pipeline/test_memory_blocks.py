@@ -6,7 +6,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from vdga.geometry import interpolate_orientation
-from vdga.pipeline._stages import _interp_window
+from vdga.geometry._correction import _interp_window
 
 
 def test_slerp_on_a_window_equals_slerp_on_the_whole_series():

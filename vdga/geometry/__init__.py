@@ -19,6 +19,7 @@ _EXPORTS = {
     "camera_orientations": "vdga.geometry._interp",
     "interpolate_orientation": "vdga.geometry._interp",
     "TiltBiasCorrector": "vdga.geometry._tilt",
+    "OrientationCorrection": "vdga.geometry._correction",
     "GyroOrientationSmoother": "vdga.geometry._smooth",
     "smooth_if_consistent": "vdga.geometry._smooth",
 }
@@ -27,6 +28,7 @@ __all__ = sorted(_EXPORTS)
 
 if TYPE_CHECKING:  # for type checkers and IDEs only
     from vdga.geometry._camera import PinholeCamera  # noqa: F401
+    from vdga.geometry._correction import OrientationCorrection  # noqa: F401
     from vdga.geometry._interp import (  # noqa: F401
         DEFAULT_MAX_EXTRAPOLATION_S,
         DEFAULT_MAX_GAP_S,

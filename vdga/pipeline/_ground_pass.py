@@ -28,8 +28,8 @@ def imu_orientation_series(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The IMU orientation ``vdga ground`` uses: tilt-corrected and gyro-smoothed (offline).
 
-    :class:`vdga.geometry.TiltBiasCorrector` (centred, fitted on the whole series; needs >= 4
-    s), then :func:`vdga.geometry.smooth_if_consistent` (kept only when the gyro agrees). The
+    :class:`vdga.geometry.OrientationCorrection`: the tilt bias (centred, fitted on the whole
+    series; needs >= 4 s), then the gyro smoothing (kept only when the gyro agrees). The
     corrected orientation gives both the gravity prior and the world normal. ``vdga process``
     corrects its world normals after its streaming pass instead (same rotation; its gravity
     prior keeps the raw orientation).
@@ -55,15 +55,15 @@ def imu_orientation_series(
     """
     t, q = stamp_ns, quat_xyzw
     if tilt_correction and t.size >= 2 and t[-1] - t[0] >= 4 * NS_PER_S:
-        from vdga.geometry import TiltBiasCorrector, smooth_if_consistent
+        from vdga.geometry import OrientationCorrection
 
-        tilt = TiltBiasCorrector(accel_bias_m_s2=accel_bias_m_s2).fit(t, q, accel_m_s2)
-        q = tilt.correct(t, q)
         # The same offline chain as `vdga process` (pipeline.orientation_smoothing).
-        q_s, _ = smooth_if_consistent(t, q, gyro_rad_s)
-        if q_s is not None:
-            good = np.all(np.isfinite(q_s), axis=1)
-            t, q = t[good], q_s[good]
+        oc = OrientationCorrection(accel_bias_m_s2=accel_bias_m_s2).fit(
+            t, q, accel_m_s2, gyro_rad_s
+        )
+        if oc.smoothing_error_ is not None:
+            raise oc.smoothing_error_
+        t, q = oc.series()
     return t, q
 
 

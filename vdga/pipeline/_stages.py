@@ -38,19 +38,12 @@ def _fmt(x: float, digits: int) -> str:
     return "" if x != x else f"{x:.{digits}f}"
 
 
-def _interp_window(interpolate, t: np.ndarray, q: np.ndarray, query_ns: np.ndarray):
-    """``interpolate(t, q, query_ns)`` on the samples from the one before the earliest query
-    to the one after the latest (the same neighbours, so the same slerp)."""
-    lo = max(int(np.searchsorted(t, query_ns.min(), side="right")) - 1, 0)
-    hi = min(int(np.searchsorted(t, query_ns.max(), side="left")) + 1, t.size)
-    return interpolate(t[lo:hi], q[lo:hi], query_ns)
-
-
 class TiltStage:
     """Remove the IMU fusion's slowly varying tilt bias from the world normals.
 
-    ``vdga.geometry.TiltBiasCorrector`` fits R_delta(t) on each segment's IMU series with its
-    margins (the whole series when the run is one segment; or causally);
+    :class:`vdga.geometry.OrientationCorrection` (the correction every command applies) fits
+    R_delta(t) on each segment's IMU series with its margins (the whole series when the run
+    is one segment; or causally), and offline smooths it with the gyro;
     R_WC_corr = R_delta^-1 R_WC, so n_W_corr = R_delta^-1 n_W. Applied after the pass, when
     the IMU series is complete; the gravity prior used during the pass and the .rrd's plane
     patches keep the uncorrected orientation. Every frame the segment read is corrected (the
@@ -93,38 +86,41 @@ class TiltStage:
             self._correct(data)
 
     def _correct(self, data: SegmentData) -> None:
-        from scipy.spatial.transform import Rotation
-
-        from vdga.geometry import TiltBiasCorrector
+        from vdga.geometry import OrientationCorrection
 
         ctx = self.ctx
         pc = ctx.config.pipeline
-        mode = pc.tilt_correction
-        seg = data.seg
-        imu = data.imu
-        try:
-            corr = TiltBiasCorrector(
-                causal=mode == "causal", accel_bias_m_s2=pc.accel_bias_m_s2
-            ).fit(imu["t"], imu["quat"], imu["accel"])
-        except InputError as exc:
-            ctx.report.segment_skip(seg, "tilt correction", str(exc))
-            return
+        seg, imu, report = data.seg, data.imu, ctx.report
         nw = data.frames["normal_w"]  # corrected in place
         ok = np.all(np.isfinite(nw), axis=1)
-        smoothed = False
+        try:
+            # Offline only (a centred 20 s window): the gyro-aided smoother averages the
+            # orientation's noise and what the tilt fit leaves (docs/ground.md).
+            oc = OrientationCorrection(
+                mode=pc.tilt_correction,
+                smoothing=pc.orientation_smoothing and bool(ok.any()),
+                accel_bias_m_s2=pc.accel_bias_m_s2,
+            ).fit(imu["t"], imu["quat"], imu["accel"], imu["gyro"])
+        except InputError as exc:
+            report.segment_skip(seg, "tilt correction", str(exc))
+            return
+        if oc.smoothing_error_ is not None:
+            report.segment_skip(seg, "orientation smoothing", str(oc.smoothing_error_))
+        elif oc.smoothed_quat_ is None and np.isfinite(oc.smoothing_change_deg_):
+            report.segment_skip(
+                seg,
+                "orientation smoothing",
+                f"the gyro disagrees with the orientation (median change "
+                f"{oc.smoothing_change_deg_:.1f} deg); tilt correction only",
+            )
         if ok.any():
-            st = data.frames["stamp_ns"][ok] + ctx.shift_ns
-            if mode == "centred" and pc.orientation_smoothing:
-                smoothed = self._smoothed(data, corr, nw, ok, st)
-            if not smoothed:
-                theta = corr.tilt_at(st)
-                R_delta = Rotation.from_rotvec(np.column_stack([theta, np.zeros(len(theta))]))
-                nw[ok] = R_delta.inv().apply(nw[ok])
+            nw[ok] = oc.correct_normals(data.frames["stamp_ns"][ok] + ctx.shift_ns, nw[ok])
+        corr = oc.tilt_
         self._corrected = (data.frames_row0, nw[data.frames_core].copy())
         self._parts.append(
             {
                 "samples": int(imu["t"].size),
-                "smoothed": smoothed,
+                "smoothed": oc.smoothed_quat_ is not None,
                 "tilt_rms_deg": float(corr.tilt_rms_deg_),
                 "accel_bias_m_s2": np.asarray(corr.accel_bias_m_s2_, dtype=float),
                 # The evidence (issue 14): the walk's mean tilt, its standard deviation and
@@ -137,47 +133,6 @@ class TiltStage:
                 },
             }
         )
-
-    def _smoothed(self, data, corr, nw, ok, st) -> bool:
-        """Offline only (a centred 20 s window): the gyro-aided smoother averages the
-        orientation's noise and what the tilt fit leaves (docs/ground.md). Whether it was
-        applied (``nw`` rotated in place)."""
-        from vdga.geometry import interpolate_orientation, smooth_if_consistent
-
-        imu, seg, report = data.imu, data.seg, self.ctx.report
-        try:
-            q_c = np.empty_like(imu["quat"])
-            for i in range(0, q_c.shape[0], _SERIES_BLOCK):  # row by row: in blocks
-                sl = slice(i, i + _SERIES_BLOCK)
-                q_c[sl] = corr.correct(imu["t"][sl], imu["quat"][sl])
-            q_s, change = smooth_if_consistent(imu["t"], q_c, imu["gyro"])
-            del q_c
-        except InputError as exc:
-            q_s, change = None, float("nan")
-            report.segment_skip(seg, "orientation smoothing", str(exc))
-        if q_s is None:
-            if np.isfinite(change):
-                report.segment_skip(
-                    seg,
-                    "orientation smoothing",
-                    f"the gyro disagrees with the orientation (median change {change:.1f} "
-                    "deg); tilt correction only",
-                )
-            return False
-        good = np.all(np.isfinite(q_s), axis=1)
-        tg, qg = (imu["t"], q_s) if good.all() else (imu["t"][good], q_s[good])
-        n_ok = nw[ok]
-        # Slerp on the IMU samples around each block of frames only (the same neighbours; a
-        # whole-series slerp held ~120 bytes per IMU sample).
-        for i in range(0, st.size, _SERIES_BLOCK):
-            sl = slice(i, i + _SERIES_BLOCK)
-            R_fix = (
-                _interp_window(interpolate_orientation, tg, qg, st[sl])
-                * (_interp_window(interpolate_orientation, imu["t"], imu["quat"], st[sl])).inv()
-            )
-            n_ok[sl] = R_fix.apply(n_ok[sl])
-        nw[ok] = n_ok
-        return True
 
     def _write_corrected(self) -> None:
         """The last corrected segment's own world normals into the per-frame columns."""
