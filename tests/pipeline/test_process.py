@@ -362,3 +362,19 @@ def test_a_long_recording_in_segments_gives_the_whole_walks_rows(tmp_path):
     for out in ("whole", "seg"):
         assert not list((tmp_path / out).rglob(".spill*"))
         assert not list((tmp_path / out).rglob("*.bin"))
+
+
+def test_frames_before_the_imu_are_counted_without_orientation(tmp_path):
+    """An IMU that starts 2 s after the camera: the frames before it (beyond the 0.05 s
+    clamp) have no world normal, and summary.json's failures count exactly those."""
+    walk = Walk(duration_s=5.0, imu_from_s=2.0, truth=False)
+    path, mount = write_walk(tmp_path / "late_imu.bag", walk)
+    cfg = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False, figures=False))
+    res = process_recording(path, tmp_path / "out", mount=mount, config=cfg)
+    _, rows = _rows(tmp_path / "out" / "ground.csv")
+    t = np.array([float(r["t"]) for r in rows])
+    no_world = np.array([r["nx"] == "" for r in rows])
+    assert no_world[t < 1.9].all() and not no_world[t > 2.1].any()
+    fail = res.summary["failures"]
+    assert fail["frames_without_orientation"] == int(no_world.sum()) > 0
+    assert fail["frames_with_exception"] == 0

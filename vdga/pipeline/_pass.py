@@ -239,8 +239,6 @@ class StreamingPass:
         hz = cfg.pipeline.viz_frame_rate_hz
         self._viz_period_ns = int(NS_PER_S / hz) if hz > 0 else 0
         self._next_viz_ns = -(2**62)
-        self._n_exc = 0
-        self._n_no_orientation = 0
         self._done = 0
         self._total = total
         self._t_pass = time.perf_counter()
@@ -265,10 +263,6 @@ class StreamingPass:
             # The ground pass's per-frame part: gravity prior, estimate, world normal.
             row = gp.frame(r, R_WC_all[k])
             f1 = perf()
-            if row.plane is None:
-                self._n_exc += 1
-            if not row.has_orientation:
-                self._n_no_orientation += 1
             # The 3-D views at most viz_hz of sensor time: each Rerun log costs 0.3-1.7 ms
             # here; the series are complete.
             if r.stamp_ns >= self._next_viz_ns:
@@ -301,8 +295,13 @@ class StreamingPass:
             self.progress(done, self._total, done / max(wall, 1e-9))
         self.report.timing.update(self._st)
         self.report.timing["depth_pass"] = wall
-        self.result.failures["frames_with_exception"] = self._n_exc
-        self.result.failures["frames_without_orientation"] = self._n_no_orientation
+        # The ground pass's own counters (frames on which the estimator raised; frames
+        # without an orientation), zero when no frame was estimated.
+        gp = self._gp
+        self.result.failures["frames_with_exception"] = getattr(gp, "n_exceptions_", 0)
+        self.result.failures["frames_without_orientation"] = getattr(
+            gp, "n_without_orientation_", 0
+        )
         if done == 0:
             self.report.skip("ground: the depth topic has no readable frames")
 
