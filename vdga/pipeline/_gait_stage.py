@@ -131,6 +131,10 @@ class GaitStage:
         The last segment's own rows for Rerun: ``phase_t``, ``phase_ref``, ``phase_est``.
     frame_phase : SpillColumns or None
         The reference phase at each depth frame (Figure 28).
+    labelled_rows : int
+        Rows of gait.csv with a reference phase so far.
+    has_truth_strikes : bool
+        Whether the recording has the simulator's heel strikes (:meth:`truth_strikes`).
     result_ : dict
         After :meth:`finish`: ``summary`` (the section), ``heel_strikes_ns``, ``profiles``
         (Figures 26-27) and ``phase_errors`` (Figure 29).
@@ -147,7 +151,7 @@ class GaitStage:
         self.series_: dict | None = None
         self.rows: str | None = None
         self.model = None  # vdga.pipeline._phase_model.PhaseModels
-        self._labelled = 0
+        self.labelled_rows = 0
         self._n_rows = 0
         self._table: CsvTable | None = None
         self.frame_phase = None  # SpillColumns of the per-frame reference phase
@@ -156,7 +160,7 @@ class GaitStage:
         self._bins = bins
         self._stride_stats = None  # median/mean/std of the accepted strides, s
         self._truth_strikes: list[np.ndarray] = []
-        self._has_truth_strikes = False
+        self.has_truth_strikes = False
         self.truth_errors = None  # ErrorColumn: the labels against the simulator's phase
 
     # -- before the segments -----------------------------------------------------------------
@@ -332,7 +336,7 @@ class GaitStage:
             phase_ref_all = labels.phase
             self._frame_phase(data)
         phase_ref = phase_ref_all[core]
-        self._labelled += int(np.isfinite(phase_ref).sum())
+        self.labelled_rows += int(np.isfinite(phase_ref).sum())
         self._n_rows += int(rt.size)
         truth_ref = self._truth(data, rt)
         if truth_ref is not None:
@@ -382,7 +386,7 @@ class GaitStage:
             return None
         seg = data.seg
         if truth.heel_strike_ns is not None:
-            self._has_truth_strikes = True
+            self.has_truth_strikes = True
             hs = np.asarray(truth.heel_strike_ns, dtype=np.int64)
             self._truth_strikes.append(hs[core_mask(hs, seg)])
         if truth.gait_phase is None or not self.labelling:
@@ -475,13 +479,13 @@ class GaitStage:
             # The keys in the order of the whole-walk stage's summary.
             items = list(summ.items())
             at = self._summ_labels_at
-            extra = {"labelled_share": self._labelled / self._n_rows if self._n_rows else 0.0}
+            extra = {"labelled_share": self.labelled_rows / self._n_rows if self._n_rows else 0.0}
             if self._stride_stats is not None:
                 extra["stride_s"] = self._stride_stats
                 extra["cadence_strides_per_min"] = 60.0 / self._stride_stats["median"]
             summ.clear()
             summ.update(items[:at] + list(extra.items()) + items[at:])
-        if self._has_truth_strikes and self.strikes is not None:
+        if self.has_truth_strikes and self.strikes is not None:
             summ["heel_strike_timing_vs_truth_ms"] = evaluate_strike_timing(
                 self.strikes, self.truth_strikes()
             )

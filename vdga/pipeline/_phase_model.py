@@ -336,7 +336,7 @@ class PhaseModels:
         summ = out["summary"]
         name = self.models[0][0]
         info: dict[str, Any] = {"source": str(self.run.model_path), "features": name}
-        if self.stage._labelled:
+        if self.stage.labelled_rows:
             try:
                 info["vs_labels_pct"], e = self._errors(("tracked", 0)).result()
                 out["phase_errors"] = {name: e}
@@ -369,7 +369,7 @@ class PhaseModels:
         # Heel-strike prediction is scored against the true strikes when the recording has
         # them, else against the FSR's; only strikes inside the test part count.
         stage = self.stage
-        strikes = stage.truth_strikes() if stage._has_truth_strikes else stage.strikes
+        strikes = stage.truth_strikes() if stage.has_truth_strikes else stage.strikes
         errors_hist: dict[str, np.ndarray] = {}
         main_ok = False
         by = report["by_features"]
