@@ -378,3 +378,20 @@ def test_frames_before_the_imu_are_counted_without_orientation(tmp_path):
     fail = res.summary["failures"]
     assert fail["frames_without_orientation"] == int(no_world.sum()) > 0
     assert fail["frames_with_exception"] == 0
+
+
+def test_a_stage_failing_at_begin_surfaces_its_own_error(tmp_path, monkeypatch):
+    """The stages after a failing one never began: closing them (the run's cleanup) must not
+    replace the error with one of its own, and nothing is published."""
+    from vdga import VdgaError
+    from vdga.pipeline import TiltStage
+
+    def boom(self, ctx):
+        raise VdgaError("tilt stage: boom")
+
+    monkeypatch.setattr(TiltStage, "begin", boom)
+    path, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=2.0, truth=False))
+    cfg = VdgaConfig().replace(pipeline=PipelineConfig(rrd=False, figures=False))
+    with pytest.raises(VdgaError, match="tilt stage: boom"):
+        process_recording(path, tmp_path / "out", mount=mount, config=cfg)
+    assert not (tmp_path / "out" / "summary.json").exists()

@@ -141,6 +141,8 @@ class GaitStage:
     """
 
     section: ClassVar[str | None] = "gait"
+    #: Its CSV file while open (None before begin(): close() is safe after a failed run).
+    _table: CsvTable | None = None
 
     def begin(self, ctx: RunContext) -> None:
         self.ctx = ctx

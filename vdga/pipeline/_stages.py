@@ -176,6 +176,8 @@ class GroundCsvStage:
     """ground.csv: one row per depth frame (after the tilt correction), a segment at a time."""
 
     section: ClassVar[str | None] = None
+    #: Its CSV file while open (None before begin(): close() is safe after a failed run).
+    _table: CsvTable | None = None
 
     def begin(self, ctx: RunContext) -> None:
         self.ctx = ctx
