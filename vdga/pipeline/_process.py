@@ -242,8 +242,7 @@ def _run(
             inv = _inventory(rec, config, mount, report)
             frames = store("frames", FrameColumns._SPEC)
             with _visualizer(recording, work, config) as viz:
-                # Only these are read from now on: the other topics' index goes (the truth
-                # the metrics do not use, camera info, intensity).
+                # 1. the streaming pass (only the streamed topics' and the truth's index kept)
                 rec.release_index({config.topics.topic(k) for k in inv.kinds} | inv.truth_topics)
                 sp = StreamingPass(
                     config=config, mount=mount, camera=inv.camera, frames=frames, viz=viz,
@@ -255,27 +254,16 @@ def _run(
                 truth_rec = rec if inv.want_truth else None
                 if truth_rec is None:
                     rec.close()  # nothing more is read: the bag's message index goes now
-                has_depth = StreamKind.DEPTH in inv.kinds
-                shift_ns = sp.shift_ns
-                segments = _plan(config, res, frames if has_depth else None, shift_ns)
-                if len(segments) > 1:
-                    report.note(
-                        f"processed in {len(segments)} segments of <= "
-                        f"{config.pipeline.segment_s / 60:.3g} min of samples (pipeline.segment_s;"
-                        " docs/pipeline.md, 'Long recordings in segments')"
-                    )
-                streams = {"imu": res.imu, "fsr": res.fsr, "frames": frames if has_depth else None}
-                ctx = RunContext(
-                    recording=recording, work=work, config=config, mount=mount,
-                    model_path=model_path, shift_ns=shift_ns, t0_ns=res.t0_ns, imu=res.imu,
-                    fsr=res.fsr, frames=frames, has_depth=has_depth, segments=segments,
-                    ranges=_ranges(streams, segments, shift_ns), store=store, report=report,
+                # 2. the plan: segments, the frozen context
+                ctx = _context(
+                    recording, work, config, mount, model_path, res, frames,
+                    StreamKind.DEPTH in inv.kinds, sp.shift_ns, store, report,
                 )  # fmt: skip
-                gait = GaitStage()
-                truth = TruthStage()
-                tilt = TiltStage()
-                stages = [tilt, GroundCsvStage(), truth, gait, SeriesStage(viz, gait)]
-                sections = _run_stages(ctx, stages, streams, truth_rec)
+                # 3. for each segment, each stage
+                gait, truth = GaitStage(), TruthStage()
+                stages = [TiltStage(), GroundCsvStage(), truth, gait, SeriesStage(viz, gait)]
+                sections = _run_stages(ctx, stages, truth_rec)
+        # 4. figures, summary.json (the stages' sections), config.yaml
         figures: list[str] = []
         if config.pipeline.figures:
             from vdga.pipeline._figures import write_figures
@@ -301,8 +289,30 @@ def _run(
         shutil.rmtree(spill, ignore_errors=True)
 
 
-def _run_stages(ctx: RunContext, stages: list, streams: dict, truth_rec) -> dict[str, Any]:
+def _context(
+    recording, work, config, mount, model_path, res: PassResult, frames, has_depth: bool,
+    shift_ns: int, store, report: RunReport,
+) -> RunContext:  # fmt: skip
+    """The plan (the segments and each stream's rows in them) and the frozen context."""
+    segments = _plan(config, res, frames if has_depth else None, shift_ns)
+    if len(segments) > 1:
+        report.note(
+            f"processed in {len(segments)} segments of <= "
+            f"{config.pipeline.segment_s / 60:.3g} min of samples (pipeline.segment_s;"
+            " docs/pipeline.md, 'Long recordings in segments')"
+        )
+    streams = {"imu": res.imu, "fsr": res.fsr, "frames": frames if has_depth else None}
+    return RunContext(
+        recording=recording, work=work, config=config, mount=mount, model_path=model_path,
+        shift_ns=shift_ns, t0_ns=res.t0_ns, imu=res.imu, fsr=res.fsr, frames=frames,
+        has_depth=has_depth, segments=segments, ranges=_ranges(streams, segments, shift_ns),
+        store=store, report=report,
+    )  # fmt: skip
+
+
+def _run_stages(ctx: RunContext, stages: list, truth_rec) -> dict[str, Any]:
     """Each stage on each segment, in order; returns the stages' sections by name."""
+    streams = {"imu": ctx.imu, "fsr": ctx.fsr, "frames": ctx.frames if ctx.has_depth else None}
     for stage in stages:
         stage.begin(ctx)
     for seg in ctx.segments:
