@@ -97,7 +97,7 @@ def test_the_checks_see_an_arrow_back_up_and_a_private_import(tmp_path):
 #: Modules allowed over the limit for now, and why (each must still be over it: the list
 #: cannot outlive its reason).
 _LONG_FOR_NOW = {
-    "vdga/geometry/_tilt.py": "issue 14 grew it on main (797 lines) while issue 18 ran",
+    "vdga/geometry/_tilt.py": "issue 14 grew it on main (867 lines) while issue 18 ran",
 }
 
 

@@ -74,7 +74,7 @@ class OrientationCorrection:
         self.stamp_ns_, self.quat_xyzw_ = t, q
         self.tilt_ = TiltBiasCorrector(
             causal=self.mode == "causal", accel_bias_m_s2=self.accel_bias_m_s2
-        ).fit(t, q, accel_m_s2)
+        ).fit(t, q, accel_m_s2, gyro_rad_s)
         self.smoothed_quat_ = None
         self.smoothing_change_deg_ = float("nan")
         self.smoothing_error_ = None
@@ -85,7 +85,7 @@ class OrientationCorrection:
                     sl = slice(i, i + _BLOCK)
                     q_c[sl] = self.tilt_.correct(t[sl], q[sl])
                 self.smoothed_quat_, self.smoothing_change_deg_ = smooth_if_consistent(
-                    t, q_c, gyro_rad_s
+                    t, q_c, gyro_rad_s, accel_m_s2=accel_m_s2
                 )
             except InputError as exc:
                 self.smoothing_error_ = exc
