@@ -70,7 +70,8 @@ def load(path: Path, n_frames: int):
     """Frames (depth, true normal in C, gravity prior in C or None), evenly spread, with the
     ground visible; and the camera."""
     from vdga.io import open_recording, read_mount
-    from vdga.pipeline import GroundPass, imu_orientation_series
+    from vdga.ground import GroundPass
+    from vdga.pipeline import imu_orientation_series
     from vdga.records import DepthFrame, StreamKind
 
     mount = read_mount(path.with_name(path.stem + ".mount.yaml"))

@@ -31,6 +31,7 @@ import numpy as np
 
 from vdga.gait import (
     GaitWalk,
+    GbmPhasorRegressor,
     MlpPhasorRegressor,
     TrackerConfig,
     evaluate_phase,
@@ -38,7 +39,6 @@ from vdga.gait import (
     label_walk,
     predict_walk,
 )
-from vdga.gait._trees import GbmPhasorRegressor
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "ipol_gait" / "GaitData"
 TRIALS = ["1-1", "1-2", "2-1", "3-1", "3-2", "4-1", "4-2", "5-1", "6-1", "7-1", "7-2", "8-1",

@@ -32,6 +32,7 @@ import numpy as np
 from vdga.gait import (
     GaitConfig,
     GaitWalk,
+    GbmPhasorRegressor,
     GroundSeries,
     MlpPhasorRegressor,
     TrackerConfig,
@@ -39,7 +40,6 @@ from vdga.gait import (
     fit_phase_model,
     predict_walk,
 )
-from vdga.gait._trees import GbmPhasorRegressor
 
 #: name -> (features, regressor factory, tracker); raw regression and tracked both reported.
 IMU_MODELS = {
@@ -94,7 +94,7 @@ def imu_walk(out: Path, subject: int, donning: int, duration_s: float, seed: int
 
 def ground_walk(out: Path, subject: int, donning: int, duration_s: float, seed: int) -> tuple:
     """The same person with depth: a bag, then the ground estimator over its frames."""
-    from vdga.cli._gait import load_walk
+    from vdga.cli import load_walk
     from vdga.sim import draw_subject, simulate_walk, subject_walk_config
 
     bag = out / "bags" / f"s{subject}_d{donning}_{duration_s:g}s.bag"

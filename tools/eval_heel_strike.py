@@ -40,8 +40,7 @@ RISES_MS = (2, 5, 10, 15, 20, 30)
 
 
 def walk(seed: int, duration_s: float, terrain: str = "level", **fsr):
-    from vdga.sim import WalkConfig, WalkSimulator
-    from vdga.sim._config import FsrSimConfig
+    from vdga.sim import FsrSimConfig, WalkConfig, WalkSimulator
 
     c = WalkConfig(terrain=terrain, duration_s=duration_s, seed=seed, fsr=FsrSimConfig(**fsr))
     ws = list(WalkSimulator(c).windows(render=False))
@@ -54,8 +53,7 @@ def walk(seed: int, duration_s: float, terrain: str = "level", **fsr):
 
 
 def columns():
-    from vdga.gait import HeelStrikeDetector
-    from vdga.gait._heel_strike import ImuHeelStrikeDetector
+    from vdga.gait import HeelStrikeDetector, ImuHeelStrikeDetector
 
     def fsr(thr, timing="onset"):
         return lambda w: HeelStrikeDetector(threshold_v=thr, timing=timing).detect(
@@ -79,8 +77,7 @@ def columns():
 
 
 def population(n: int, duration_s: float) -> list[dict]:
-    from vdga.gait import HeelStrikeDetector, evaluate_strike_timing
-    from vdga.gait._heel_strike import ImuHeelStrikeDetector
+    from vdga.gait import HeelStrikeDetector, ImuHeelStrikeDetector, evaluate_strike_timing
     from vdga.sim import population_walk_configs, simulate_imu_walk
 
     rows = []

@@ -5,9 +5,11 @@ FSR sample instead (voltage, strikes and reference phase still mean something th
 
 The stage works a time segment at a time (:mod:`vdga.pipeline._segments`):
 
-- :meth:`GaitStage.prelude`: heel strikes over the whole FSR, a segment at a time with the
-  same threshold (an ``"auto"`` threshold is resolved on the whole signal); the stride
-  statistics (they depend on the strikes only);
+- the prelude, at the first segment: heel strikes over the whole FSR, a segment at a time
+  with the same threshold (an ``"auto"`` threshold is resolved on the whole signal); the
+  stride statistics (they depend on the strikes only). It runs at the first segment, after
+  the ground stages' first segment, so that what it cannot do is reported in the order of a
+  whole-walk run (ground first, then gait);
 - :meth:`GaitStage.segment`: the segment's own rows: phase labels, the phase model (given;
   or, at the first segment with labelled IMU rows, trained on its first part, see
   :mod:`vdga.pipeline._phase_model`), its prediction with the tracker carried over from the
@@ -22,7 +24,7 @@ on the whole walk.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -32,7 +34,7 @@ from vdga.pipeline._outputs import CsvTable
 from vdga.pipeline._segments import core_mask
 
 if TYPE_CHECKING:
-    from vdga.pipeline._process import _Run
+    from vdga.pipeline._context import RunContext
     from vdga.pipeline._segments import SegmentData
 
 __all__ = ["GaitStage", "PhaseProfile"]
@@ -124,51 +126,67 @@ class GaitStage:
     Attributes
     ----------
     strikes : ndarray (M,) int64 or None
-        Heel strikes (FSR clock), after :meth:`prelude`.
+        Heel strikes (FSR clock), after the first segment.
     series_ : dict or None
         The last segment's own rows for Rerun: ``phase_t``, ``phase_ref``, ``phase_est``.
+    frame_phase : SpillColumns or None
+        The reference phase at each depth frame (Figure 28).
+    labelled_rows : int
+        Rows of gait.csv with a reference phase so far.
+    has_truth_strikes : bool
+        Whether the recording has the simulator's heel strikes (:meth:`truth_strikes`).
+    result_ : dict
+        After :meth:`finish`: ``summary`` (the section), ``heel_strikes_ns``, ``profiles``
+        (Figures 26-27) and ``phase_errors`` (Figure 29).
     """
 
-    def __init__(self, run: _Run) -> None:
-        self.run = run
+    section: ClassVar[str | None] = "gait"
+    #: Its CSV file while open (None before begin(): close() is safe after a failed run).
+    _table: CsvTable | None = None
+
+    def begin(self, ctx: RunContext) -> None:
+        self.ctx = ctx
+        self._started = False
+        self.result_: dict[str, Any] = {}
         self.summary: dict[str, Any] = {}
         self.strikes: np.ndarray | None = None
         self.series_: dict | None = None
         self.rows: str | None = None
         self.model = None  # vdga.pipeline._phase_model.PhaseModels
-        self._labelled = 0
+        self.labelled_rows = 0
         self._n_rows = 0
         self._table: CsvTable | None = None
         self.frame_phase = None  # SpillColumns of the per-frame reference phase
-        bins = run.config.pipeline.phase_bins
+        bins = ctx.config.pipeline.phase_bins
         self.profiles: dict[str, PhaseProfile] = {}
         self._bins = bins
         self._stride_stats = None  # median/mean/std of the accepted strides, s
         self._truth_strikes: list[np.ndarray] = []
-        self._has_truth_strikes = False
+        self.has_truth_strikes = False
         self.truth_errors = None  # ErrorColumn: the labels against the simulator's phase
 
     # -- before the segments -----------------------------------------------------------------
 
-    def prelude(self) -> None:
+    def _prelude(self) -> None:
         """Heel strikes, stride statistics, and which rows gait.csv has."""
         from vdga.gait import label_phase
 
-        run = self.run
+        run = self.ctx
+        report = run.report
         cfg = run.config.gait
         summ = self.summary
         if run.fsr is not None:
             try:
                 strikes, det = self._detect()
             except InputError as exc:
-                run.skip(f"heel strikes: {exc}")
+                report.skip(f"heel strikes: {exc}")
             else:
                 self.strikes = strikes
                 summ["fsr_threshold_v"] = float(det["threshold_v"])
                 summ["heel_strikes"] = int(strikes.size)
                 summ["heel_strikes_rejected"] = int(det["rejected"])
                 if strikes.size < 2:
-                    run.skip("phase labels: fewer than 2 heel strikes")
+                    report.skip("phase labels: fewer than 2 heel strikes")
         else:
             self._reference_strikes()
         if (self.strikes is None or self.strikes.size < 2) and run.imu is not None:
@@ -177,9 +195,9 @@ class GaitStage:
             self.rows = "imu"
         elif run.fsr is not None:
             self.rows = "fsr"
-            run.notes.append("gait.csv has one row per FSR sample (no IMU in the recording)")
+            report.note("gait.csv has one row per FSR sample (no IMU in the recording)")
         else:
-            run.skip("gait.csv: no IMU and no FSR")
+            report.skip("gait.csv: no IMU and no FSR")
             return
         summ["rows"] = self.rows
         if self.labelling:
@@ -210,21 +228,21 @@ class GaitStage:
     def _imu_fallback(self) -> None:
         """Heel strikes from the shank IMU when the FSR is missing or gives none (dead, flat):
         ``vdga.gait.ImuHeelStrikeDetector`` (docs/gait.md), said in the summary and notes."""
-        from vdga.gait._heel_strike import ImuHeelStrikeDetector
+        from vdga.gait import ImuHeelStrikeDetector
 
-        run = self.run
+        run = self.ctx
         imu = run.imu.read(0, run.imu.n, ["t", "gyro", "accel"])
         try:
             det = ImuHeelStrikeDetector().detect(imu["t"], imu["gyro"], imu["accel"])
         except InputError as exc:
-            run.skip(f"heel strikes from the IMU: {exc}")
+            run.report.skip(f"heel strikes from the IMU: {exc}")
             return
         if det.heel_strikes_ns_.size < 2:
             return
         self.strikes = det.heel_strikes_ns_
         self.summary["heel_strikes"] = int(self.strikes.size)
         self.summary["heel_strike_source"] = "imu_fallback"
-        run.notes.append(
+        run.report.note(
             f"heel strikes from the shank IMU (no usable FSR): {self.strikes.size} strikes"
         )
 
@@ -234,18 +252,18 @@ class GaitStage:
         from vdga.datasets import EVENT_HEEL_STRIKE_TOPIC, read_heel_strike_events
         from vdga.io import open_recording
 
-        run = self.run
+        run = self.ctx
         with open_recording(run.recording, topics=run.config.topics) as rec:
             events = read_heel_strike_events(rec)
         if events is None:
-            run.skip("phase labels and heel strikes: no FSR")
+            run.report.skip("phase labels and heel strikes: no FSR")
             return
         self.strikes = events
         self.summary["heel_strikes"] = int(events.size)
         self.summary["heel_strike_source"] = EVENT_HEEL_STRIKE_TOPIC
-        run.notes.append(f"heel strikes from {EVENT_HEEL_STRIKE_TOPIC} (no FSR)")
+        run.report.note(f"heel strikes from {EVENT_HEEL_STRIKE_TOPIC} (no FSR)")
         if events.size < 2:
-            run.skip("phase labels: fewer than 2 heel strikes")
+            run.report.skip("phase labels: fewer than 2 heel strikes")
 
     @property
     def labelling(self) -> bool:
@@ -264,7 +282,7 @@ class GaitStage:
         detection on the whole signal)."""
         from vdga.gait import HeelStrikeDetector, parse_fsr_threshold
 
-        run = self.run
+        run = self.ctx
         cfg = run.config.gait
         fsr = run.fsr
         kw = {"hysteresis_v": cfg.fsr_hysteresis_v, "refractory_s": cfg.refractory_s}
@@ -288,11 +306,20 @@ class GaitStage:
     # -- one segment ---------------------------------------------------------------------------
 
     def segment(self, data: SegmentData) -> None:
-        """Labels, phase estimate, gait.csv rows and result columns of one segment."""
+        """Labels, phase estimate, gait.csv rows and result columns of one segment (at the
+        first one, the prelude first)."""
+        if not self._started:
+            self._started = True
+            with self.ctx.report.timed("gait"):
+                self._prelude()
+        with self.ctx.report.timed("gait"):
+            self._segment(data)
+
+    def _segment(self, data: SegmentData) -> None:
         from vdga.gait import label_phase, label_walk
         from vdga.pipeline._phase_model import ErrorColumn, recording_walk
 
-        run = self.run
+        run = self.ctx
         cfg = run.config.gait
         self.series_ = None
         if self.rows is None:
@@ -306,11 +333,11 @@ class GaitStage:
         walk = None
         if self.rows == "imu":
             ground = (
-                ground_series(data.frames, run.mount.timeshift_cam_imu_s if run.mount else 0.0)
+                ground_series(data.frames, run.timeshift_cam_imu_s)
                 if data.frames is not None
                 else None
             )
-            walk = recording_walk(run, data, ground, self.strikes)
+            walk = recording_walk(run.recording.name, data, ground, self.strikes)
         phase_ref_all = np.full(rows_all.shape, np.nan)
         labels = None
         if self.labelling:
@@ -330,12 +357,12 @@ class GaitStage:
             phase_ref_all = labels.phase
             self._frame_phase(data)
         phase_ref = phase_ref_all[core]
-        self._labelled += int(np.isfinite(phase_ref).sum())
+        self.labelled_rows += int(np.isfinite(phase_ref).sum())
         self._n_rows += int(rt.size)
         truth_ref = self._truth(data, rt)
         if truth_ref is not None:
             if self.truth_errors is None:
-                self.truth_errors = ErrorColumn(run, "err_truth_labels")
+                self.truth_errors = ErrorColumn(run.store, "err_truth_labels")
             self.truth_errors.add(truth_ref, phase_ref)
         phase_est = None
         if walk is not None and self.model is not None:
@@ -355,13 +382,13 @@ class GaitStage:
         """The reference phase at the segment's own depth frames (Figure 28)."""
         from vdga.gait import label_phase
 
-        run = self.run
+        run = self.ctx
         cfg = run.config.gait
         if data.frames is None:
             return
         fr_t = data.frames["stamp_ns"][data.frames_core]
         if self.frame_phase is None:
-            self.frame_phase = run._store("frame_phase", {"phase": (np.float64, ())})
+            self.frame_phase = run.store("frame_phase", {"phase": (np.float64, ())})
         self.frame_phase.extend(
             phase=label_phase(
                 fr_t + run.shift_ns,
@@ -380,7 +407,7 @@ class GaitStage:
             return None
         seg = data.seg
         if truth.heel_strike_ns is not None:
-            self._has_truth_strikes = True
+            self.has_truth_strikes = True
             hs = np.asarray(truth.heel_strike_ns, dtype=np.int64)
             self._truth_strikes.append(hs[core_mask(hs, seg)])
         if truth.gait_phase is None or not self.labelling:
@@ -408,7 +435,7 @@ class GaitStage:
     ) -> None:
         """gait.csv rows of the segment's own rows, block by block (strings of a whole walk's
         rows, ~25 MB per 10 minutes, are never held)."""
-        run = self.run
+        run = self.ctx
         strikes = self.strikes
         c0, c1, _ = core.indices(rows_all.size)
         # The row nearest to each strike among the rows the segment read (its margins reach
@@ -456,7 +483,12 @@ class GaitStage:
     # -- after the segments --------------------------------------------------------------------
 
     def finish(self) -> dict[str, Any]:
-        """The ``gait`` summary and what the figures use."""
+        """The ``gait`` section of summary.json (what the figures use: :attr:`result_`)."""
+        with self.ctx.report.timed("gait"):
+            self.result_ = self._finish()
+        return self.result_.get("summary", {})
+
+    def _finish(self) -> dict[str, Any]:
         from vdga.gait import evaluate_strike_timing
 
         self.close()
@@ -468,13 +500,13 @@ class GaitStage:
             # The keys in the order of the whole-walk stage's summary.
             items = list(summ.items())
             at = self._summ_labels_at
-            extra = {"labelled_share": self._labelled / self._n_rows if self._n_rows else 0.0}
+            extra = {"labelled_share": self.labelled_rows / self._n_rows if self._n_rows else 0.0}
             if self._stride_stats is not None:
                 extra["stride_s"] = self._stride_stats
                 extra["cadence_strides_per_min"] = 60.0 / self._stride_stats["median"]
             summ.clear()
             summ.update(items[:at] + list(extra.items()) + items[at:])
-        if self._has_truth_strikes and self.strikes is not None:
+        if self.has_truth_strikes and self.strikes is not None:
             summ["heel_strike_timing_vs_truth_ms"] = evaluate_strike_timing(
                 self.strikes, self.truth_strikes()
             )
