@@ -105,6 +105,19 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(1)
     except KeyboardInterrupt:
         _interrupted()
+    except OSError as exc:
+        # The outputs are checked before any work (vdga.cli._paths); this is what the system
+        # can still refuse during it (a full disk, a folder made read-only meanwhile): one
+        # line naming the file. Other OSErrors are bugs and keep their traceback.
+        import errno
+
+        disk = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM}
+        if exc.errno not in disk:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        typer.echo(f"vdga: error: {where}{exc.strerror or exc} (free space or choose another "
+                   "output path)", err=True)  # fmt: skip
+        sys.exit(1)
     except SystemExit as exc:
         if seen and exc.code == 130:
             _interrupted()

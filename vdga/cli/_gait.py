@@ -401,6 +401,11 @@ def register(app: typer.Typer) -> None:
         _check_recs(recs)
         if protocol not in ("thesis", "honest"):
             raise InputError(f"--protocol must be 'thesis' or 'honest', got {protocol!r}")
+        if figure is not None:
+            from vdga.cli._paths import check_output
+
+            check_output(figure, *recs, model_path, mount, *ground_csv, option="--figure",
+                         what="error histogram (PNG)")  # fmt: skip
         model = load_model(model_path)
         cfg = _gait_config(fsr_threshold, default=model.fsr_threshold)
         mode = _ground_mode(model.features.uses_ground, ground_csv, len(recs))
@@ -436,7 +441,10 @@ def register(app: typer.Typer) -> None:
             d["dissertation_percent"] = DISSERTATION[base]
         if figure is not None:
             fig = _histogram({model.features.name: res.error})
-            fig.savefig(figure)
+            from vdga.cli._paths import atomic_output
+
+            with atomic_output(figure) as tmp:
+                fig.savefig(tmp)
             d["figure"] = str(figure)
         if json_out:
             typer.echo(json.dumps(d, indent=2, default=float))

@@ -221,8 +221,12 @@ def register(app: typer.Typer) -> None:
         import numpy as np
 
         from vdga._errors import InputError
+        from vdga.cli._paths import atomic_output, check_output
         from vdga.impedance import simulate_ankle, simulate_ankle_ensemble
 
+        if out.suffix.lower() not in (".npz", ".csv"):
+            raise InputError(f"{out}: expected a .npz or .csv output file")
+        check_output(out, option="OUT", what="record")
         if trials:
             if out.suffix.lower() != ".npz":
                 raise InputError(f"{out}: an ensemble (--trials) is written as .npz only")
@@ -230,8 +234,9 @@ def register(app: typer.Typer) -> None:
                 n_trials=trials, rate_hz=rate_hz, damping_nms_per_rad=damping,
                 inertia_kgm2=inertia, torque_noise_nm=noise_nm, random_state=seed,
             )  # fmt: skip
-            np.savez(out, t=ens.t_s, angle_rad=ens.angle_rad, torque_nm=ens.torque_nm,
-                     true_stiffness_nm_per_rad=ens.stiffness_nm_per_rad)  # fmt: skip
+            with atomic_output(out) as tmp:
+                np.savez(tmp, t=ens.t_s, angle_rad=ens.angle_rad, torque_nm=ens.torque_nm,
+                         true_stiffness_nm_per_rad=ens.stiffness_nm_per_rad)  # fmt: skip
             typer.echo(f"wrote {out}: {trials} trials x {ens.t_s.size} samples", err=True)
             return
         rec = simulate_ankle(
@@ -239,11 +244,10 @@ def register(app: typer.Typer) -> None:
             duration_s=duration_s, rate_hz=rate_hz, torque_noise_nm=noise_nm, random_state=seed,
         )  # fmt: skip
         cols = {"t": rec.t_s, "angle_rad": rec.angle_rad, "torque_nm": rec.torque_nm}
-        if out.suffix.lower() == ".npz":
-            np.savez(out, **cols)
-        elif out.suffix.lower() == ".csv":
-            np.savetxt(out, np.column_stack(list(cols.values())), delimiter=",",
-                       header=",".join(cols), comments="", fmt="%.9g")  # fmt: skip
-        else:
-            raise InputError(f"{out}: expected a .npz or .csv output file")
+        with atomic_output(out) as tmp:
+            if out.suffix.lower() == ".npz":
+                np.savez(tmp, **cols)
+            else:
+                np.savetxt(tmp, np.column_stack(list(cols.values())), delimiter=",",
+                           header=",".join(cols), comments="", fmt="%.9g")  # fmt: skip
         typer.echo(f"wrote {out}: {rec.t_s.size} samples at {rate_hz:g} Hz", err=True)

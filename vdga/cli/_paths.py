@@ -18,7 +18,7 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_output", "check_output"]
+__all__ = ["atomic_output", "check_output", "check_output_dir", "check_writable"]
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -88,6 +88,70 @@ def check_output(
             f"{option} {out}: folder {parent} does not exist (create it first, or choose "
             f"another path for the {what})"
         )
+    check_writable(parent, out, option=option, what=what)
+    return out
+
+
+def check_writable(folder: Path, out: Path, *, option: str, what: str) -> None:
+    """Refuse a folder that a file cannot be created in, before any work is done.
+
+    The test is a real one (create and remove a hidden file): permission bits say nothing
+    for root, and neither they nor :func:`os.access` see every reason (a read-only mount,
+    sysfs, a full quota...).
+
+    Raises
+    ------
+    InputError
+        One line naming ``out``, ``folder`` and the system's reason.
+    """
+    from vdga._errors import InputError
+
+    probe = Path(folder) / f".vdga-write-test-{uuid.uuid4().hex[:8]}"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise InputError(
+            f"{option} {out}: cannot write in folder {folder} ({exc.strerror or exc}): "
+            f"choose a writable path for the {what}"
+        ) from None
+    os.close(fd)
+    probe.unlink(missing_ok=True)
+
+
+def check_output_dir(out: Path, *inputs: Path | None, what: str, option: str = "--out") -> Path:
+    """Refuse an output folder that would overwrite an input or cannot be created/written.
+
+    Missing folders are fine (the command creates them with their parents); the nearest
+    existing ancestor must then be a writable folder.
+
+    Raises
+    ------
+    InputError
+        One line naming ``out``: it is an input, lies inside an input folder, is an
+        existing file, lies under a file, or its folder cannot be written in.
+    """
+    from vdga._errors import InputError
+
+    out = Path(out)
+    for inp in inputs:
+        if inp is None:
+            continue
+        inp = Path(inp)
+        if _same(out, inp):
+            raise InputError(
+                f"{option} {out} is the input {inp}: choose another folder for the {what}"
+            )
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {out} is a file: expected a folder for the {what}")
+    anc = out
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise InputError(
+            f"{option} {out}: {anc} is a file, not a folder: choose another folder for the "
+            f"{what}"
+        )
+    check_writable(anc, out, option=option, what=what)
     return out
 
 

@@ -256,6 +256,10 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"{mount}: no such mount file")
         if gait_model is not None and not gait_model.is_file():
             raise InputError(f"{gait_model}: no such model file")
+        from vdga.cli._paths import check_output_dir
+
+        # Before any work: a batch found its unwritable folder only after every recording.
+        check_output_dir(out, inputs, mount, gait_model, what="outputs")
         cfg = _config(config, topic, fsr_threshold, no_rrd, accel_bias)
         if is_recording(inputs) and not scheduler:
             _single(inputs, out, mount, cfg, gait_model, as_json, force)

@@ -60,14 +60,27 @@ def _progress(show: bool):
     return report
 
 
-def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool) -> None:
+def _saving(save: Path | None):
+    """Where the stream writes ``--save``: a temporary name beside it, moved onto it by
+    :func:`_finish` only once the run completed. A run that fails (a bad frame encoding, a
+    size mismatch) or is interrupted leaves an older ``save`` as it was and no partial file."""
+    import contextlib
+
+    from vdga.cli._paths import atomic_output
+
+    return contextlib.nullcontext(None) if save is None else atomic_output(save)
+
+
+def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool,
+            save: Path | None = None) -> None:  # fmt: skip
     from vdga.viz import read_rrd_summary
 
     if show:
         sys.stderr.write("\r\033[K")
     rec.flush()
     out = stats.as_dict()
-    out["saved_to"] = str(setup.saved_to) if setup.saved_to else None
+    saved = save if save is not None and setup.saved_to else setup.saved_to
+    out["saved_to"] = str(saved) if saved else None
     out["viewer_spawned"] = setup.spawned
     out["served_url"] = setup.served_url
     out["warnings"] = list(setup.warnings)
@@ -88,8 +101,8 @@ def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool) -> None:
         )
         for s in stats.skipped:
             typer.echo(f"  skipped: {s}")
-        if setup.saved_to:
-            typer.echo(f"wrote {setup.saved_to}")
+        if saved:
+            typer.echo(f"wrote {saved}")
     if serve:
         import time
 
@@ -172,15 +185,19 @@ def register(app: typer.Typer) -> None:
             side = sidecar_mount_path(rec) if mount is None else None
             check_output(save, rec, mount, side, option="--save", what="Rerun recording (.rrd)")
         show = sys.stderr.isatty() and not json_out
-        with BagSource(rec, mount=mount, preload_series=True) as source:
-            stream, setup = _open_stream(save, serve, connect, source.name,
+        with _saving(save) as tmp, BagSource(rec, mount=mount, preload_series=True) as source:
+            stream, setup = _open_stream(tmp, serve, connect, source.name,
                                          Path.cwd() / f"{rec.stem}.rrd")  # fmt: skip
-            viz = RerunVisualizer(
-                stream, image_every=image_every, max_visual_rate_hz=max_rate or None
-            )
-            stats = run_stream(source, viz, ground=ground, progress=_progress(show))
-            viz.close()
-        _finish(stats, setup, stream, json_out, show, serve)
+            try:
+                viz = RerunVisualizer(
+                    stream, image_every=image_every, max_visual_rate_hz=max_rate or None
+                )
+                stats = run_stream(source, viz, ground=ground, progress=_progress(show))
+                viz.close()
+            except BaseException:
+                stream.disconnect()  # close the temporary file before it is removed
+                raise
+            _finish(stats, setup, stream, json_out, show, serve, save)
 
     @app.command("live")
     def live(
@@ -242,17 +259,21 @@ def register(app: typer.Typer) -> None:
         src = parse_source(source, **kw)
         camera_live = source.startswith("realsense")
         show = sys.stderr.isatty() and not json_out
-        with src:
-            stream, setup = _open_stream(save, serve, connect, src.name, Path.cwd() / "live.rrd")
-            viz = RerunVisualizer(
-                stream, image_every=image_every, max_visual_rate_hz=max_rate or None
-            )
-            stats = run_stream(
-                src, viz,
-                realtime=realtime and not camera_live,
-                drop=realtime or camera_live,
-                queue_frames=queue, max_frames=max_frames, speed=speed,
-                progress=_progress(show),
-            )  # fmt: skip
-            viz.close()
-        _finish(stats, setup, stream, json_out, show, serve)
+        with _saving(save) as tmp, src:
+            stream, setup = _open_stream(tmp, serve, connect, src.name, Path.cwd() / "live.rrd")
+            try:
+                viz = RerunVisualizer(
+                    stream, image_every=image_every, max_visual_rate_hz=max_rate or None
+                )
+                stats = run_stream(
+                    src, viz,
+                    realtime=realtime and not camera_live,
+                    drop=realtime or camera_live,
+                    queue_frames=queue, max_frames=max_frames, speed=speed,
+                    progress=_progress(show),
+                )  # fmt: skip
+                viz.close()
+            except BaseException:
+                stream.disconnect()  # close the temporary file before it is removed
+                raise
+            _finish(stats, setup, stream, json_out, show, serve, save)
