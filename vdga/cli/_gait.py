@@ -160,6 +160,15 @@ def load_walk(
     with open_recording(rec_path, **({} if topics is None else {"topics": topics})) as rec:
         imu = rec.read_imu()
         fin = imu.finite
+        if fin.sum() < 2:
+            from vdga._errors import RecordingError
+
+            raise RecordingError(
+                rec_path,
+                f"{int(fin.sum())} of {fin.size} IMU samples are finite (gyro/accel NaN or "
+                "inf): a phase model needs the IMU; check the IMU driver or --topic imu=...",
+                topic=rec.topic_map.imu,
+            )
         if not fin.all():
             from vdga._log import logger
 

@@ -399,6 +399,11 @@ def load_model(path: str | Path) -> PhaseModel:
         raise ConfigError(f"{path}: no such model file") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: not a JSON phase model ({exc})") from None
+    except RecursionError:  # a hostile file: arrays or objects nested thousands deep
+        raise ConfigError(
+            f"{path}: not a phase model (JSON nested too deeply); expected a file written by "
+            "`vdga gait fit`"
+        ) from None
     try:
         return PhaseModel.from_dict(d)
     except ConfigError as exc:
