@@ -118,6 +118,13 @@ class CalibrationSimConfig:
     with_imu: bool = True
 
     def __post_init__(self) -> None:
+        from vdga.sim._config import MAX_SIM_DURATION_S
+
+        if not self.duration_s <= MAX_SIM_DURATION_S:  # inf/NaN too: numpy died on them
+            raise ConfigError(
+                f"duration_s must be at most {MAX_SIM_DURATION_S:g} s (one hour), got "
+                f"{self.duration_s}"
+            )
         if self.duration_s < 2 * self.rest_s + 1.0:
             raise ConfigError(f"duration_s must exceed 2*rest_s + 1 s, got {self.duration_s}")
         if self.weak_axis not in (None, "x", "y", "z"):

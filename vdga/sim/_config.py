@@ -16,7 +16,11 @@ from typing import Any
 
 from vdga._errors import ConfigError
 
+#: Longest simulated recording, s (walk and calibration sequence).
+MAX_SIM_DURATION_S = 3600.0
+
 __all__ = [
+    "MAX_SIM_DURATION_S",
     "DepthSimConfig",
     "FootConfig",
     "FsrSimConfig",
@@ -458,8 +462,13 @@ class WalkConfig:
 
     def __post_init__(self) -> None:
         parse_terrain(self.terrain)
-        if self.duration_s is not None and not (self.duration_s > 0):
-            raise ConfigError(f"duration_s must be positive, got {self.duration_s}")
+        if self.duration_s is not None and not (0 < self.duration_s <= MAX_SIM_DURATION_S):
+            # The bound: inf or 1e9 s died in numpy (a 1.9 TiB array); a large finite value
+            # fills the disk (about 7 MB of recording per simulated second).
+            raise ConfigError(
+                f"duration_s must be positive and at most {MAX_SIM_DURATION_S:g} s (one hour, "
+                f"~25 GB of recording), got {self.duration_s}"
+            )
         g = self.gait
         if not (0.3 <= g.cadence_hz <= 2.0):
             raise ConfigError(
