@@ -58,7 +58,7 @@ def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
     from vdga.pipeline import GroundPass
     from vdga.records import StreamKind
 
-    camera = rec.camera or mount.camera
+    camera = rec.intrinsics(mount)
     if camera is None:
         from vdga._errors import RecordingError
 

@@ -46,7 +46,7 @@ def map_recording(rec, mount=None, config=None, *, random_state: int = 0, progre
     from vdga.odometry import KissIcpOdometry
     from vdga.records import DepthFrame, StreamKind
 
-    camera = rec.camera or (mount.camera if mount is not None else None)
+    camera = rec.intrinsics(mount)
     if camera is None:
         raise RecordingError(
             rec.path, "no camera info in the recording and no intrinsics in the mount file"

@@ -413,6 +413,47 @@ class Recording:
             finally:
                 it.close()
 
+    def intrinsics(self, mount: Any) -> PinholeCamera | None:
+        """The camera the depth frames are read with: the first camera info, else ``mount``'s.
+
+        Without camera info nothing else compares the mount file's resolution with the
+        images: a wrong one made every frame ``invalid_frame`` with no reason given, and an
+        absurd one (100000x100000) a 74.5 GiB allocation. So it is checked here against the
+        first depth message's size (not decoded).
+
+        Parameters
+        ----------
+        mount : MountCalibration or None
+            The mount calibration, whose ``camera`` (or None) is the fallback.
+
+        Raises
+        ------
+        RecordingError
+            The mount's resolution is not the depth images' (names the depth topic).
+        """
+        cam = getattr(mount, "camera", None)
+        if self.camera is not None or cam is None:
+            return self.camera
+        topic = self.topic_map.depth
+        if self.topics.get(topic, ("",))[0] == MSGTYPES[StreamKind.DEPTH]:
+            gen = self.messages([topic])
+            try:
+                for _, _, msg in gen:
+                    w, h = int(msg.width), int(msg.height)
+                    if (h, w) != (cam.height, cam.width):
+                        raise RecordingError(
+                            self.path,
+                            f"no camera info ({self.topic_map.cam_info}) and the mount file's "
+                            f"resolution {cam.width}x{cam.height} is not the depth images' "
+                            f"{w}x{h}: correct `resolution` in the mount file (or record "
+                            "camera info)",
+                            topic=topic,
+                        )
+                    break
+            finally:
+                gen.close()
+        return cam
+
     def _read_first_camera(self) -> None:
         topic = self.topic_map.cam_info
         if self.topics.get(topic, ("",))[0] != MSGTYPES[StreamKind.CAM_INFO]:

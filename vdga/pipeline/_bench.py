@@ -67,7 +67,7 @@ def bench_stages(
     m = read_mount(mount)
     rows = []
     with open_recording(recording, topics=cfg.topics) as rec:
-        camera = rec.camera or m.camera
+        camera = rec.intrinsics(m)
         imu = rec.read_imu()
         t0 = time.perf_counter()
         frames = []

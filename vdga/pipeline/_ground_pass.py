@@ -443,7 +443,7 @@ def ground_table(
     from vdga.ground import inclinations_deg
     from vdga.records import StreamKind
 
-    camera = rec.camera or (mount.camera if mount is not None else None)
+    camera = rec.intrinsics(mount)
     if camera is None:
         raise RecordingError(
             rec.path, "no camera info in the recording and no intrinsics in the mount file"

@@ -355,7 +355,10 @@ class _Run:
                 if want_truth
                 else set()
             )
-            self.camera = rec.camera or (self.mount.camera if self.mount else None)
+            try:
+                self.camera, cam_problem = rec.intrinsics(self.mount), None
+            except RecordingError as exc:  # the IMU and FSR are still worth processing
+                self.camera, cam_problem = None, str(exc)
             self.frames = self._store("frames", FrameColumns._SPEC)
             self.viz = self._open_viz()
             try:
@@ -371,7 +374,7 @@ class _Run:
                 if counts["depth"] == 0:
                     self.skip("ground: no depth frames on " + cfg.topics.depth)
                 elif self.camera is None:
-                    self.skip("ground: no camera intrinsics (no /cam_info, no mount camera)")
+                    self.skip("ground: " + (cam_problem or "no camera intrinsics (no /cam_info, no mount camera)"))
                 else:
                     kinds.add(StreamKind.DEPTH)
                 # Only these are read from now on: the other topics' index goes (the truth

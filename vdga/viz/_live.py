@@ -196,7 +196,7 @@ class BagSource:
             mount = read_mount(mount)
         self.mount = mount
         self._rec = open_recording(self.path, topics=self.topics).__enter__()
-        self.camera = self._rec.camera or (mount.camera if mount is not None else None)
+        self.camera = self._rec.intrinsics(mount)
         if self.preload_series:
             self.series = _read_series(self._rec)
         return self
