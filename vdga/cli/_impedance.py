@@ -25,6 +25,8 @@ def load_table(path: Path) -> dict:
     vdga.InputError
         Missing file, unknown suffix, unreadable content.
     """
+    import zipfile
+
     import numpy as np
 
     from vdga._errors import InputError
@@ -35,7 +37,13 @@ def load_table(path: Path) -> dict:
     suffix = path.suffix.lower()
     try:
         if suffix == ".npz":
-            with np.load(path, allow_pickle=False) as d:
+            d = np.load(path, allow_pickle=False)
+            if not isinstance(d, np.lib.npyio.NpzFile):  # a .npy (one array) named .npz
+                raise InputError(
+                    f"{path}: a single .npy array, not a .npz of named arrays (save with "
+                    "np.savez(path, angle_rad=..., torque_nm=...))"
+                )
+            with d:
                 return {k: d[k] for k in d.files}
         if suffix == ".csv":
             arr = np.genfromtxt(path, delimiter=",", names=True, comments="#", dtype=np.float64)
@@ -44,17 +52,53 @@ def load_table(path: Path) -> dict:
             return {k: np.atleast_1d(arr[k]) for k in arr.dtype.names}
     except InputError:
         raise
-    except (OSError, ValueError) as exc:  # corrupt zip, object arrays, ragged CSV
-        raise InputError(f"{path}: cannot read: {exc}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        # corrupt or truncated zip, object arrays, ragged CSV
+        raise InputError(f"{path}: cannot read (damaged or truncated?): {exc}") from None
     raise InputError(f"{path}: expected a .npz or .csv file, got {suffix or 'no suffix'!r}")
 
 
 def _column(table: dict, key: str, path: Path):
+    import numpy as np
+
     from vdga._errors import InputError
 
     if key not in table:
         raise InputError(f"{path}: no array {key!r}; available: {', '.join(sorted(table))}")
-    return table[key]
+    try:
+        arr = np.asarray(table[key], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{path}: array {key!r} is not numeric (dtype {table[key].dtype}); expected numbers"
+        ) from None
+    if arr.size == 0:
+        raise InputError(f"{path}: array {key!r} has no samples")
+    return arr
+
+
+def _pair(table: dict, angle_key: str, torque_key: str, path: Path):
+    """The angle and torque arrays, refused unless they have the same shape (cutting the
+    longer one would pair samples that were not recorded together)."""
+    from vdga._errors import InputError
+
+    angle = _column(table, angle_key, path)
+    torque = _column(table, torque_key, path)
+    if angle.shape != torque.shape:
+        raise InputError(
+            f"{path}: {angle_key!r} has shape {angle.shape} but {torque_key!r} {torque.shape}: "
+            "expected one torque sample per angle sample"
+        )
+    return angle, torque
+
+
+def _finite_option(name: str, value: float | None, *, positive: bool) -> None:
+    import math
+
+    from vdga._errors import InputError
+
+    if value is not None and not (math.isfinite(value) and (value > 0 or (not positive and value == 0))):
+        need = "a positive" if positive else "a non-negative"
+        raise InputError(f"{name} must be {need} finite number, got {value}")
 
 
 def _rate(table: dict, rate_hz: float | None, time_key: str, path: Path) -> float:
@@ -63,11 +107,14 @@ def _rate(table: dict, rate_hz: float | None, time_key: str, path: Path) -> floa
     from vdga._errors import InputError
 
     if rate_hz is not None:
+        _finite_option("--rate-hz", rate_hz, positive=True)
         return rate_hz
     if time_key not in table:
         raise InputError(f"{path}: give --rate-hz (no time array {time_key!r} to derive it from)")
     t = np.asarray(table[time_key], dtype=np.float64)
     dt = np.diff(t)
+    if t.size == 0:
+        raise InputError(f"{path}: time array {time_key!r} has no samples")
     if t.ndim != 1 or dt.size == 0 or not np.all(dt > 0):
         raise InputError(f"{path}: time array {time_key!r} is not strictly increasing")
     return float(1.0 / np.median(dt))
@@ -112,14 +159,14 @@ def register(app: typer.Typer) -> None:
         Example: vdga impedance fit ../shared/data/reklab_ankle/z_df2.npz --angle-key
         position_rad --model irf --json
         """
-        import numpy as np
 
         from vdga._errors import InputError
         from vdga.impedance import IrfImpedance, SecondOrderImpedance
 
+        _finite_option("--start-s", start_s, positive=False)
+        _finite_option("--duration-s", duration_s, positive=True)
         table = load_table(data)
-        angle = np.asarray(_column(table, angle_key, data), dtype=np.float64)
-        torque = np.asarray(_column(table, torque_key, data), dtype=np.float64)
+        angle, torque = _pair(table, angle_key, torque_key, data)
         rate = _rate(table, rate_hz, time_key, data)
         i0 = max(0, round(start_s * rate))
         i1 = angle.size if duration_s is None else i0 + round(duration_s * rate)
@@ -171,13 +218,11 @@ def register(app: typer.Typer) -> None:
 
         Example: vdga impedance simulate ens.npz --trials 60 && vdga impedance tv ens.npz
         """
-        import numpy as np
 
         from vdga.impedance import EnsembleTimeVaryingImpedance
 
         table = load_table(data)
-        angle = np.asarray(_column(table, angle_key, data), dtype=np.float64)
-        torque = np.asarray(_column(table, torque_key, data), dtype=np.float64)
+        angle, torque = _pair(table, angle_key, torque_key, data)
         rate = _rate(table, rate_hz, time_key, data)
         est = EnsembleTimeVaryingImpedance(window_s=window_s, lowpass_hz=lowpass_hz or None)
         est.estimate(angle, torque, rate_hz=rate)
