@@ -266,6 +266,15 @@ class PhaseModels:
             if name == main_name:
                 self.main = len(self.models)
             self.models.append((name, model, PhaseTracker(model.tracker)))
+        if self.main is None and self.models and self.models[0][0] == "imu":
+            # The ground estimates exist but none is usable (every depth frame zero or NaN):
+            # gait.csv's phase was empty while the IMU-only model was fitted and scored.
+            why = str(self.report["by_features"].get(main_name, "no ground estimates"))
+            run.notes.append(
+                f"phase model on {main_name!r} could not be fitted (no usable ground estimate: "
+                f"{why.removeprefix('not computed: ')}); gait.csv phase from the 'imu' model"
+            )
+            self.main_name, self.main = "imu", 0
 
     # -- every segment -----------------------------------------------------------------------
 
