@@ -36,9 +36,14 @@ def format_summary(summary: dict, out_dir: object = None) -> str:
         f"  intensity {c.get('intensity', 0)}"
     )
     for name, st in (summary.get("streams") or {}).items():
+        # Stamps that go back are taken in stamp order (a repeated one dropped): said here,
+        # since the samples around them interpolate across what looks like a gap.
+        back = st.get("non_increasing") or 0
         lines.append(
             f"  {name:<13} {_num(st.get('rate_hz'), '.1f', ' Hz'):>10}  gaps {st.get('gaps', 0)}"
             f"  max gap {_num(st.get('max_gap_s'), '.3f', ' s')}"
+            + (f"  {back} stamp(s) not after the previous one (taken in stamp order)"
+               if back else "")
         )
     g = summary.get("ground") or {}
     if g:
@@ -135,10 +140,25 @@ def format_summary(summary: dict, out_dir: object = None) -> str:
         lines.append(f"note       {s}")
     if out_dir is not None:
         figs = ", ".join(summary.get("figures") or []) or "none"
-        lines.append(
-            f"outputs    {out_dir}/  (ground.csv gait.csv summary.json recording.rrd; figures: {figs})"
-        )
+        files = " ".join(_written(out_dir))
+        lines.append(f"outputs    {out_dir}/  ({files}; figures: {figs})")
     return "\n".join(lines)
+
+
+def _written(out_dir: object) -> list[str]:
+    """The main files the run wrote, from the folder's completion marker: a fixed list named
+    recording.rrd after --no-rrd and gait.csv for a recording without IMU."""
+    import json
+    from pathlib import Path
+
+    from vdga.pipeline._outputs import MARKER_NAME
+
+    main = ("ground.csv", "gait.csv", "summary.json", "recording.rrd")
+    try:
+        done = set(json.loads((Path(str(out_dir)) / MARKER_NAME).read_text())["outputs"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return [n for n in main if (Path(str(out_dir)) / n).is_file()]
+    return [n for n in main if n in done]
 
 
 def format_study(rows: list[dict]) -> str:
