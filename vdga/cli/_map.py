@@ -37,7 +37,8 @@ def map_recording(rec, mount=None, config=None, *, random_state: int = 0, progre
     odo : vdga.odometry.KissIcpOdometry
         The fitted estimator (``stamp_ns_``, ``T_world_cam_``, ``ground_map_`` ...).
     info : dict
-        ``frames``, ``imu_aided`` (frames with an IMU prior), ``seconds`` (wall time).
+        ``frames``, ``imu_aided`` (frames with an IMU prior), ``frames_stamp_not_increasing``
+        (frames skipped: stamp not after the previous one), ``seconds`` (wall time).
     """
     import numpy as np
 
@@ -61,11 +62,18 @@ def map_recording(rec, mount=None, config=None, *, random_state: int = 0, progre
             imu_t, imu_q = imu.stamp_ns[fin], imu.quat_xyzw[fin]
     total = rec.topics.get(rec.topic_map.depth, ("", 0))[1]
     odo = KissIcpOdometry(config=config, random_state=random_state).reset()
-    aided = done = 0
+    aided = done = back = 0
+    last_ns = None
     t0 = time.perf_counter()
     for r in rec.stream({StreamKind.DEPTH}):
         if not isinstance(r, DepthFrame):
             continue
+        if last_ns is not None and r.stamp_ns <= last_ns:
+            # Odometry integrates forward in time: a frame whose stamp goes back (or repeats)
+            # is skipped and counted, as `vdga info` and `vdga process` count it.
+            back += 1
+            continue
+        last_ns = r.stamp_ns
         R = None
         if imu_t is not None:
             R_wc, valid = camera_orientation(imu_t, imu_q, np.int64(r.stamp_ns), mount)
@@ -79,7 +87,8 @@ def map_recording(rec, mount=None, config=None, *, random_state: int = 0, progre
     odo.finish()
     if done == 0:
         raise RecordingError(rec.path, "no depth frames", topic=rec.topic_map.depth)
-    return odo, {"frames": done, "imu_aided": aided, "seconds": time.perf_counter() - t0}
+    return odo, {"frames": done, "imu_aided": aided, "frames_stamp_not_increasing": back,
+                 "seconds": time.perf_counter() - t0}  # fmt: skip
 
 
 def write_trajectory_csv(path: Path, stamp_ns, T_world_cam) -> None:
@@ -121,7 +130,7 @@ def write_ply(path: Path, points) -> None:
 
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
     if not o3d.io.write_point_cloud(str(path), pcd):
-        raise InputError(f"could not write the point cloud to {path}")
+        raise InputError(f"could not write the point cloud ({len(pcd.points)} points) to {path}")
 
 
 def register(app: typer.Typer) -> None:
@@ -192,6 +201,13 @@ def register(app: typer.Typer) -> None:
             odo, info = map_recording(r, m, random_state=seed, progress=progress)
         if show:
             sys.stderr.write("\r\033[K")
+        if len(odo.ground_map_) == 0:
+            # Open3D refuses an empty cloud; its failure named the hidden temporary file.
+            raise InputError(
+                f"{rec}: no ground points in any of {info['frames']} depth frames of "
+                f"{r.topic_map.depth} (no frame had a ground plane): {out} not written; "
+                f"see `vdga ground {rec.name}` for why"
+            )
         with atomic_output(out) as tmp:
             write_ply(tmp, odo.ground_map_)
         if trajectory is not None:
@@ -215,3 +231,8 @@ def register(app: typer.Typer) -> None:
                 f"{summary['ms_per_frame']:.1f} ms/frame; ground map {summary['map_points']} "
                 f"points from {summary['ground_frames']} frames -> {out}"
             )
+            if info["frames_stamp_not_increasing"]:
+                typer.echo(
+                    f"  skipped {info['frames_stamp_not_increasing']} depth frames of "
+                    f"{r.topic_map.depth} whose stamp is not after the previous frame's"
+                )
