@@ -35,6 +35,7 @@ class _TopicStats:
         self.encodings: dict[str, int] = {}
         self.sizes: dict[str, int] = {}
         self.size_mismatch = 0
+        self.truncated = 0
         self.nonfinite = 0
         self.out_of_range = 0
         self.camera_errors: dict[str, int] = {}
@@ -159,6 +160,11 @@ def inspect_recording(
                     s.encodings[enc] = s.encodings.get(enc, 0) + 1
                     size = f"{msg.width}x{msg.height}"
                     s.sizes[size] = s.sizes.get(size, 0) + 1
+                    spec = DEPTH_ENCODINGS.get(enc, (INTENSITY_ENCODINGS.get(enc),))[0]
+                    if spec is not None and len(msg.data) < int(msg.height) * max(
+                        int(msg.step), int(msg.width) * np.dtype(spec).itemsize
+                    ):
+                        s.truncated += 1
                     if camera is not None and (msg.width, msg.height) != (
                         camera.width,
                         camera.height,
@@ -185,6 +191,8 @@ def inspect_recording(
             **st,
         }
         name = s.kind.value if s.kind else topic
+        if s.kind is not None and s.n == 0:
+            warnings.append(f"{topic}: no messages (the {name} stream is empty)")
         if s.stamped and s.n:
             # Unset header stamps (0) and header clocks far from the logger's are the usual
             # driver faults; both break camera-IMU alignment silently.
@@ -222,6 +230,12 @@ def inspect_recording(
                 warnings.append(
                     f"{topic}: {sum(bad.values())} {name} frames with unknown encoding(s) {sorted(bad)} "
                     f"(expected {sorted(allowed)}); reading stops at them"
+                )
+            entry["truncated"] = s.truncated
+            if s.truncated:
+                warnings.append(
+                    f"{topic}: {s.truncated} {name} frames whose data is shorter than height x "
+                    "step (truncated buffers); reading stops at them"
                 )
             if s.size_mismatch and camera is not None:
                 warnings.append(
