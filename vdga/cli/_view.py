@@ -49,7 +49,7 @@ def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str,
 
 def _progress(show: bool):
     def report(stats) -> None:
-        if show:
+        if show and stats.frames_processed:
             lat = stats.latency_ms_median
             sys.stderr.write(
                 f"\r{stats.frames_processed} frames processed, {stats.frames_dropped} dropped, "
@@ -92,12 +92,17 @@ def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool,
     if json_out:
         typer.echo(json.dumps(out, indent=2))
     else:
+        # Timing only when a frame was processed (medians of nothing printed "nan ms").
+        timing = (
+            f"; median {stats.process_ms_median:.1f} ms/frame, latency median "
+            f"{stats.latency_ms_median:.0f} ms, max {stats.latency_ms_max:.0f} ms"
+            if stats.frames_processed
+            else ("" if stats.frames_read else " (no depth frames: IMU and FSR only)")
+        )
         typer.echo(
             f"{stats.frames_processed}/{stats.frames_read} frames processed "
             f"({stats.frames_dropped} dropped), ground ok {stats.frames_ok}, "
-            f"no plane {stats.frames_no_plane}, invalid {stats.frames_invalid}; "
-            f"median {stats.process_ms_median:.1f} ms/frame, latency median "
-            f"{stats.latency_ms_median:.0f} ms, max {stats.latency_ms_max:.0f} ms"
+            f"no plane {stats.frames_no_plane}, invalid {stats.frames_invalid}{timing}"
         )
         for s in stats.skipped:
             typer.echo(f"  skipped: {s}")
