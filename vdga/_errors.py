@@ -12,6 +12,7 @@ __all__ = [
     "InputError",
     "RecordingError",
     "VdgaError",
+    "yaml_problem",
 ]
 
 
@@ -50,3 +51,16 @@ class RecordingError(VdgaError):
         self.reason = message
         where = f"{self.path}" + (f" [{topic}]" if topic else "")
         super().__init__(f"{where}: {message}")
+
+
+def yaml_problem(exc: BaseException) -> str:
+    """A PyYAML error (or the RecursionError of a document nested thousands deep) as one
+    short phrase, ``line L, column C: problem``; PyYAML's own text takes four lines, with
+    the offending line and a caret."""
+    if isinstance(exc, RecursionError):
+        return "nested too deeply"
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or " ".join(str(exc).split())
+    if mark is None:
+        return str(problem)
+    return f"line {mark.line + 1}, column {mark.column + 1}: {problem}"

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vdga._errors import ConfigError, VdgaError
+from vdga._errors import ConfigError, VdgaError, yaml_problem
 from vdga.records import TopicMap
 
 __all__ = [
@@ -276,8 +276,8 @@ def load_config(path: str | Path | None) -> VdgaConfig:
         raise ConfigError(f"{path}: cannot read the configuration file ({exc.strerror})") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    except (yaml.YAMLError, RecursionError) as exc:
+        raise ConfigError(f"{path}: not valid YAML ({yaml_problem(exc)})") from None
     return config_from_dict(data, source=str(path))
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from vdga._errors import ConfigError, InputError
+from vdga._errors import ConfigError, InputError, yaml_problem
 from vdga.geometry import CheckerboardTarget, MountCalibration, PinholeCamera
 
 __all__ = ["read_mount", "read_target", "write_mount", "write_target"]
@@ -30,8 +30,8 @@ def _load(path: Path, what: str) -> dict[str, Any]:
         raise ConfigError(f"{path}: cannot read {what} file ({exc})") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
+    except (yaml.YAMLError, RecursionError) as exc:
+        raise ConfigError(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
     if not isinstance(data, dict):
         article = "an" if what[:1].lower() in "aeiou" else "a"
         raise ConfigError(

@@ -101,7 +101,7 @@ def load_topic_map(path: str | Path, base: TopicMap | None = None) -> TopicMap:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: topic map file not found") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError) as exc:
         raise ConfigError(f"{path}: cannot read topic map: {str(exc).splitlines()[0]}") from None
     if isinstance(data, dict) and set(data) == {"topics"}:
         data = data["topics"]

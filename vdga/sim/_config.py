@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from vdga._errors import ConfigError
+from vdga._errors import ConfigError, yaml_problem
 
 #: Longest simulated recording, s (walk and calibration sequence).
 MAX_SIM_DURATION_S = 3600.0
@@ -543,8 +543,8 @@ class WalkConfig:
             data = yaml.safe_load(p.read_text())
         except FileNotFoundError as exc:
             raise ConfigError(f"{p}: no such config file") from exc
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{p}: not valid YAML ({exc})") from exc
+        except (yaml.YAMLError, RecursionError) as exc:
+            raise ConfigError(f"{p}: not valid YAML ({yaml_problem(exc)})") from None
         if data is None:
             data = {}
         if not isinstance(data, dict):
