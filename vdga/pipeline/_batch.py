@@ -309,6 +309,9 @@ def _stop(signum, frame) -> None:
     _STOPPED = True
     if _IN_TASK:
         raise KeyboardInterrupt
+    # Between tasks (still importing, or waiting for the next): nothing to clean up, and the
+    # pool would keep this worker waiting for a task until the grace period killed it.
+    os._exit(130)
 
 
 def _pool_init(started, stopping) -> None:
@@ -336,6 +339,13 @@ def _pool_task(i: int, task: RecordingTask) -> dict:
         # fill its pipe after a few thousand notes and stall every worker).
         _STARTED[i] = 1
         return run_task(task)
+    except KeyboardInterrupt:
+        if _STOPPED:
+            # Stopped by the parent: the recording's work folder is gone (OutputFolder);
+            # end now, since the pool would keep this worker waiting for its next task
+            # until the grace period killed it (Ctrl-C took 20 s).
+            os._exit(130)
+        raise
     finally:
         _IN_TASK = False
 

@@ -117,6 +117,7 @@ class OutputFolder:
         self.committed = False
 
     def __enter__(self) -> Path:
+        self._created = not self.out_dir.exists()
         self.out_dir.mkdir(parents=True, exist_ok=True)
         # Left-overs of interrupted runs on this folder: never published, safe to drop.
         for stale in self.out_dir.glob(_PARTIAL_PREFIX + "*"):
@@ -129,6 +130,10 @@ class OutputFolder:
         if self.work is not None:
             shutil.rmtree(self.work, ignore_errors=True)
             self.work = None
+            if not self.committed and self._created:
+                # A failed or interrupted first run leaves no empty folder behind.
+                with contextlib.suppress(OSError):
+                    self.out_dir.rmdir()
 
     def commit(self, marker: dict[str, Any]) -> None:
         """Move every file of the work folder into the output folder, then write the marker.
