@@ -118,8 +118,9 @@ def register(app: typer.Typer) -> None:
         mount: Path | None = typer.Option(  # noqa: B008
             None,
             "--mount",
-            help="Kalibr camchain with intrinsics to use (and a lever-arm prior); default: "
-            "the recording's /cam_info, else calibrateCamera on the views.",
+            help="Kalibr camchain.yaml with the intrinsics to use (a camchain-imucam.yaml's "
+            "T_cam_imu is also the lever-arm prior); default: the recording's /cam_info, else "
+            "calibrateCamera on the views.",
         ),
         calibrate_intrinsics: bool = typer.Option(
             False, "--calibrate-intrinsics", help="Estimate intrinsics with calibrateCamera."
@@ -157,7 +158,7 @@ def register(app: typer.Typer) -> None:
         from vdga.io import (
             open_recording,
             parse_topic_overrides,
-            read_mount,
+            read_camchain,
             read_target,
             write_mount,
         )
@@ -168,9 +169,11 @@ def register(app: typer.Typer) -> None:
         prior = None
         camera = None
         if mount is not None:
-            m_in = read_mount(mount)
-            camera = m_in.camera
-            prior = tuple(m_in.p_cam_imu_m.tolist())
+            # Kalibr's camchain.yaml (intrinsics only, its --cams input) or a camchain-imucam
+            # one, whose lever arm is the prior.
+            camera, m_in, rostopic_in = read_camchain(mount)
+            if m_in is not None:
+                prior = tuple(m_in.p_cam_imu_m.tolist())
         tm = parse_topic_overrides(topic)
         show = sys.stderr.isatty() and not json_out
         with open_recording(rec, tm) as r:
@@ -213,7 +216,7 @@ def register(app: typer.Typer) -> None:
         if mount is not None:
             from dataclasses import replace
 
-            mount_out = replace(mount_out, rostopic=m_in.rostopic)
+            mount_out = replace(mount_out, rostopic=rostopic_in)
         with atomic_output(out) as tmp:
             write_mount(tmp, mount_out)
         summary = res.summary()

@@ -7,6 +7,7 @@ writer writes the same topics (and the simulator's ground truth).
 from vdga.io._imu_bias import read_accel_bias, write_accel_bias
 from vdga.io._kalibr import (
     find_sidecar_mount,
+    read_camchain,
     read_mount,
     read_target,
     sidecar_mount_path,
@@ -30,6 +31,7 @@ __all__ = [
     "open_recording",
     "parse_topic_overrides",
     "read_accel_bias",
+    "read_camchain",
     "read_mount",
     "read_target",
     "sidecar_mount_path",

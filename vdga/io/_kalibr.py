@@ -16,7 +16,7 @@ import numpy as np
 from vdga._errors import ConfigError, InputError, yaml_problem
 from vdga.geometry import CheckerboardTarget, MountCalibration, PinholeCamera
 
-__all__ = ["read_mount", "read_target", "write_mount", "write_target"]
+__all__ = ["read_camchain", "read_mount", "read_target", "write_mount", "write_target"]
 
 
 def _load(path: Path, what: str) -> dict[str, Any]:
@@ -79,18 +79,7 @@ def read_mount(path: str | Path, camera: str | None = None) -> MountCalibration:
         that is not a rigid transform.
     """
     path = Path(path)
-    data = _load(path, "mount calibration")
-    cams = sorted(
-        k for k in data if isinstance(k, str) and k.startswith("cam") and isinstance(data[k], dict)
-    )
-    if camera is None:
-        camera = "cam0" if "cam0" in data or len(cams) != 1 else cams[0]
-    block = data.get(camera)
-    if not isinstance(block, dict):
-        raise ConfigError(
-            f"{path}: no camera block {camera!r}; found {cams or 'none'} (Kalibr camchain-imucam.yaml)"
-        )
-    where = f"{camera}."
+    block, where = _camera_block(path, camera, "mount calibration")
 
     if "T_cam_imu" not in block:
         raise ConfigError(
@@ -107,7 +96,81 @@ def read_mount(path: str | Path, camera: str | None = None) -> MountCalibration:
         raise ConfigError(
             f"{path}: key {where}timeshift_cam_imu must be a number of seconds, got {shift!r}"
         )
+    cam = _intrinsics(path, block, where)
+    topic = _rostopic(path, block, where)
+    try:
+        return MountCalibration(T, float(shift), cam, topic)
+    except InputError as exc:
+        raise ConfigError(f"{path}: key {where}T_cam_imu: {exc}") from None
 
+
+def read_camchain(
+    path: str | Path, camera: str | None = None
+) -> tuple[PinholeCamera, MountCalibration | None, str]:
+    """Intrinsics from a Kalibr ``camchain.yaml`` (with or without the IMU).
+
+    Kalibr's camera step writes ``camchain.yaml`` with intrinsics only (the ``--cams``
+    input of its camera-IMU step); its camera-IMU step adds ``T_cam_imu``. Both are what a
+    user has before ``vdga calibrate``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+    camera : str, optional
+        The camera block, as in :func:`read_mount`.
+
+    Returns
+    -------
+    camera : PinholeCamera
+        The intrinsics (pinhole, radtan).
+    mount : MountCalibration or None
+        The whole mount when the block has ``T_cam_imu`` (its lever arm a prior), else None.
+    rostopic : str
+        The camera's topic (``/depth`` when absent).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and key, as :func:`read_mount`; also when the block has no
+        ``intrinsics``.
+    """
+    path = Path(path)
+    block, where = _camera_block(path, camera, "camchain")
+    mount = read_mount(path, camera) if "T_cam_imu" in block else None
+    cam = mount.camera if mount is not None else _intrinsics(path, block, where)
+    if cam is None:
+        raise ConfigError(
+            f"{path}: key {where}intrinsics missing: expected a Kalibr camchain.yaml with the "
+            "camera's intrinsics and resolution"
+        )
+    return cam, mount, _rostopic(path, block, where)
+
+
+def _camera_block(path: Path, camera: str | None, what: str) -> tuple[dict, str]:
+    data = _load(path, what)
+    cams = sorted(
+        k for k in data if isinstance(k, str) and k.startswith("cam") and isinstance(data[k], dict)
+    )
+    if camera is None:
+        camera = "cam0" if "cam0" in data or len(cams) != 1 else cams[0]
+    block = data.get(camera)
+    if not isinstance(block, dict):
+        raise ConfigError(
+            f"{path}: no camera block {camera!r}; found {cams or 'none'} (Kalibr camchain-imucam.yaml)"
+        )
+    return block, f"{camera}."
+
+
+def _rostopic(path: Path, block: dict, where: str) -> str:
+    topic = block.get("rostopic", "/depth")
+    if not isinstance(topic, str):
+        raise ConfigError(f"{path}: key {where}rostopic must be a topic name, got {topic!r}")
+    return topic
+
+
+def _intrinsics(path: Path, block: dict, where: str) -> PinholeCamera | None:
+    """The block's pinhole camera, or None without ``intrinsics``."""
     cam = None
     model = block.get("camera_model", "pinhole")
     if model != "pinhole":
@@ -142,14 +205,7 @@ def read_mount(path: str | Path, camera: str | None = None) -> MountCalibration:
             cam = PinholeCamera(res[0], res[1], fu, fv, pu, pv, dist)
         except InputError as exc:
             raise ConfigError(f"{path}: key {where}intrinsics: {exc}") from None
-
-    topic = block.get("rostopic", "/depth")
-    if not isinstance(topic, str):
-        raise ConfigError(f"{path}: key {where}rostopic must be a topic name, got {topic!r}")
-    try:
-        return MountCalibration(T, float(shift), cam, topic)
-    except InputError as exc:
-        raise ConfigError(f"{path}: key {where}T_cam_imu: {exc}") from None
+    return cam
 
 
 def write_mount(path: str | Path, mount: MountCalibration, *, comment: str | None = None) -> None:
