@@ -296,3 +296,20 @@ def test_view_without_depth_prints_no_nan(data, capsys, tmp_path):
     out, err = _check(["view", rec, "--save", tmp_path / "v.rrd"], capsys, data, 0,
                       ["no depth frames"])  # fmt: skip
     assert "nan" not in out + err
+
+
+def test_all_bad_depth_walk_falls_back_to_the_imu_phase(tmp_path, data, capsys):
+    """Every depth frame zero: the ground features are unusable, gait.csv's phase comes from
+    the IMU-only model (it was empty) and the console says so."""
+    import csv
+
+    rec, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=14.0, fps=10.0))
+    bad = _copy(rec, tmp_path / "zero.bag", zero_depth=True)
+    _check(["process", bad, "--mount", mount, "--out", tmp_path / "o", "--no-rrd"],
+           capsys, data, 0, ["could not be fitted", "gait.csv phase from the 'imu'"])  # fmt: skip
+    with open(tmp_path / "o" / "gait.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["phase"] and r["phase_ref"]]
+    assert len(rows) > 1000
+    err = np.array([float(r["phase"]) - float(r["phase_ref"]) for r in rows])
+    err = (err + 0.5) % 1.0 - 0.5  # wrapped, cycles
+    assert np.median(np.abs(err)) < 0.05

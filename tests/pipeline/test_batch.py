@@ -324,3 +324,40 @@ def test_ctrl_c_while_a_task_runs_alone_stops_it_with_its_cleanup(tmp_path):
     assert time.monotonic() - t0 < 60
     assert read_marker(out) is None
     assert not out.exists() or list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("when", ["starting", "running"])
+def test_ctrl_c_of_a_pool_stops_its_workers_within_a_second(tmp_path, when):
+    """Ctrl-C of `vdga process DIR --jobs 2`: the workers stop (through their cleanup) at
+    once, whether still starting (importing) or in a recording; they used to wait in the pool
+    for the 20 s grace period. No partial or empty folder is left."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from vdga.pipeline._batch import RecordingTask, _run_pool
+
+    bag, mount = write_walk(tmp_path / "w.bag", Walk(duration_s=30.0, fps=20.0))
+    out = tmp_path / "out"
+    tasks = [RecordingTask(bag, out / n, mount, VdgaConfig()) for n in "ab"]
+    sent: list[float] = []
+
+    def interrupt():
+        deadline = time.monotonic() + 90
+        if when == "running":
+            while not list(out.glob("*/.partial-*")) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(0.3)
+        else:
+            time.sleep(0.5)
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        _run_pool(tasks, 2, lambda i, row: None)
+    stop_s = time.monotonic() - sent[0]
+    assert stop_s < 5.0, stop_s  # ~1 s alone; margin for a loaded machine
+    assert not list(out.glob("**/.partial-*"))
+    assert not out.exists() or list(out.iterdir()) == []
