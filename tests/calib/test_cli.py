@@ -132,3 +132,35 @@ def test_bench_tool_runs_on_a_short_recording(capsys):
     rows = json.loads(capsys.readouterr().out)
     assert rows[0]["result"]["rotation_deg"] < 0.5
     assert rows[0]["runtime_s"]["total"] > 0 and rows[0]["frames"] == 181
+
+
+def test_calibrate_with_a_kalibr_camchain_of_intrinsics_only(sim_bag, tmp_path, capsys):
+    """Kalibr's camchain.yaml (intrinsics, no T_cam_imu: its --cams input) as --mount."""
+    import yaml
+
+    from vdga.io import read_camchain
+
+    truth = read_mount(sim_bag.with_name("calib.mount.yaml"))
+    c = truth.camera
+    chain = tmp_path / "camchain.yaml"
+    chain.write_text(yaml.safe_dump({"cam0": {
+        "camera_model": "pinhole", "intrinsics": [c.fx, c.fy, c.cx, c.cy],
+        "distortion_model": "radtan", "distortion_coeffs": [float(v) for v in c.dist[:4]],
+        "resolution": [c.width, c.height], "rostopic": "/depth", "cam_overlaps": [],
+    }}))  # fmt: skip
+    cam, mount, topic = read_camchain(chain)
+    assert cam == c and mount is None and topic == "/depth"
+    out = tmp_path / "mount.yaml"
+    code, _, err = _run(
+        ["calibrate", sim_bag, "--target", TARGET, "-o", out, "--mount", chain, "--json"], capsys
+    )
+    assert code == 0, err
+    m = read_mount(out)
+    assert m.camera == c
+    assert np.degrees((m.R_cam_imu.inv() * truth.R_cam_imu).magnitude()) < 0.15
+    assert abs(m.timeshift_cam_imu_s - truth.timeshift_cam_imu_s) < 1e-3
+    # A camchain with neither intrinsics nor T_cam_imu: one line naming the key.
+    chain.write_text("cam0:\n  rostopic: /depth\n")
+    code, _, err = _run(["calibrate", sim_bag, "--target", TARGET, "-o", out, "--mount", chain],
+                        capsys)  # fmt: skip
+    assert code == 1 and err.count("\n") == 1 and "cam0.intrinsics missing" in err, err
