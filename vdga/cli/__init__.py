@@ -115,8 +115,12 @@ def main(argv: list[str] | None = None) -> None:
         if exc.errno not in disk:
             raise
         where = f"{exc.filename}: " if exc.filename else ""
-        typer.echo(f"vdga: error: {where}{exc.strerror or exc} (free space or choose another "
-                   "output path)", err=True)  # fmt: skip
+        fix = (
+            "free space or choose another output path"
+            if exc.errno in (errno.ENOSPC, errno.EDQUOT)
+            else "choose a writable output path"
+        )
+        typer.echo(f"vdga: error: {where}{exc.strerror or exc} ({fix})", err=True)
         sys.exit(1)
     except SystemExit as exc:
         if seen and exc.code == 130:

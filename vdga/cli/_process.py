@@ -286,8 +286,10 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         import os
 
+        from vdga.cli._paths import check_output_dir
         from vdga.sim import WalkConfig, simulate_walk
 
+        check_output_dir(out, what="demo's recording and outputs")
         out.mkdir(parents=True, exist_ok=True)
         bag = out / "hallway_walk.bag"
         mount = out / "hallway_walk.mount.yaml"
