@@ -117,13 +117,16 @@ def data(tmp_path_factory):
     return f
 
 
-def _check(argv, capsys, data, code, words, *, changes_ok=False):
+def _check(argv, capsys, data, code, words, *, changes_ok=False, warnings_ok=False):
     before = _snapshot(data["dir"])
     got, out, err = run_cli(argv, capsys)
     assert got == code, (argv, out, err)
     assert "Traceback" not in err + out
     if code == 1:
-        assert err.startswith("vdga: error: ") and err.count("\n") == 1, err
+        lines = err.splitlines()
+        if warnings_ok:  # "vdga: warning: ..." lines may come first
+            lines = [ln for ln in lines if not ln.startswith("vdga: warning: ")]
+        assert len(lines) == 1 and lines[0].startswith("vdga: error: "), err
     for w in words:
         assert w in (err if code else out + err), (w, err, out)
     after = _snapshot(data["dir"])
@@ -313,3 +316,17 @@ def test_all_bad_depth_walk_falls_back_to_the_imu_phase(tmp_path, data, capsys):
     err = np.array([float(r["phase"]) - float(r["phase_ref"]) for r in rows])
     err = (err + 0.5) % 1.0 - 0.5  # wrapped, cycles
     assert np.median(np.abs(err)) < 0.05
+
+
+def test_view_without_a_viewer_failing_keeps_the_old_fallback_file(data, capsys, tmp_path,
+                                                                   monkeypatch):  # fmt: skip
+    """No display and no --save: the stream goes to ./<stem>.rrd, through the same temporary
+    name (an older one there was replaced by a partial one)."""
+    monkeypatch.chdir(tmp_path)
+    old = tmp_path / "badenc.rrd"
+    old.write_bytes(b"an older recording " * 100)
+    d = data["dir"]
+    _check(["view", d / "badenc.bag", "--mount", d / "badenc.mount.yaml"], capsys, data, 1,
+           ["encoding 'weird'"], warnings_ok=True)  # fmt: skip
+    assert old.read_bytes() == b"an older recording " * 100
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["badenc.rrd"]

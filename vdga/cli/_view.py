@@ -21,7 +21,7 @@ def _status(msg: str) -> None:
     typer.echo(msg, err=True)
 
 
-def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str, fallback: Path):
+def _open_stream(saving: _Saving, serve: bool, connect: str | None, name: str, fallback: Path):
     """A recording stream to the requested sinks; the native viewer by default.
 
     Where no viewer can run and nothing else was asked for, the recording goes to
@@ -29,6 +29,7 @@ def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str,
     """
     from vdga.viz import open_recording_stream
 
+    save = saving.tmp
     spawn = not (serve or connect)
     rec, setup = open_recording_stream(
         save=save, spawn=spawn, serve=serve, connect=connect, recording_name=name
@@ -41,7 +42,7 @@ def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str,
         _status(
             f"vdga: warning: no viewer; writing {fallback} instead (open it with `rerun {fallback}`)"
         )
-        rec, setup = open_recording_stream(save=fallback, recording_name=name)
+        rec, setup = open_recording_stream(save=saving.fallback(fallback), recording_name=name)
     if setup.served_url:
         _status(f"web viewer: {setup.served_url}")
     return rec, setup
@@ -60,15 +61,38 @@ def _progress(show: bool):
     return report
 
 
-def _saving(save: Path | None):
-    """Where the stream writes ``--save``: a temporary name beside it, moved onto it by
-    :func:`_finish` only once the run completed. A run that fails (a bad frame encoding, a
-    size mismatch) or is interrupted leaves an older ``save`` as it was and no partial file."""
-    import contextlib
+class _Saving:
+    """Where the stream writes ``--save`` (or the no-viewer fallback file): a temporary name
+    beside it, moved onto it only once the run completed (leaving the ``with`` block). A run
+    that fails (a bad frame encoding, a size mismatch) or is interrupted leaves an older file
+    as it was and no partial file."""
 
+    def __init__(self, save: Path | None) -> None:
+        import contextlib
+
+        self.final = save
+        self.tmp: Path | None = None
+        self._stack = contextlib.ExitStack()
+
+    def __enter__(self) -> _Saving:
+        self._stack.__enter__()
+        if self.final is not None:
+            self.tmp = self._stack.enter_context(_atomic(self.final))
+        return self
+
+    def fallback(self, path: Path) -> Path:
+        self.final = path
+        self.tmp = self._stack.enter_context(_atomic(path))
+        return self.tmp
+
+    def __exit__(self, *exc: object):
+        return self._stack.__exit__(*exc)
+
+
+def _atomic(path: Path):
     from vdga.cli._paths import atomic_output
 
-    return contextlib.nullcontext(None) if save is None else atomic_output(save)
+    return atomic_output(path)
 
 
 def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool,
@@ -190,8 +214,8 @@ def register(app: typer.Typer) -> None:
             side = sidecar_mount_path(rec) if mount is None else None
             check_output(save, rec, mount, side, option="--save", what="Rerun recording (.rrd)")
         show = sys.stderr.isatty() and not json_out
-        with _saving(save) as tmp, BagSource(rec, mount=mount, preload_series=True) as source:
-            stream, setup = _open_stream(tmp, serve, connect, source.name,
+        with _Saving(save) as saving, BagSource(rec, mount=mount, preload_series=True) as source:
+            stream, setup = _open_stream(saving, serve, connect, source.name,
                                          Path.cwd() / f"{rec.stem}.rrd")  # fmt: skip
             try:
                 viz = RerunVisualizer(
@@ -202,7 +226,7 @@ def register(app: typer.Typer) -> None:
             except BaseException:
                 stream.disconnect()  # close the temporary file before it is removed
                 raise
-            _finish(stats, setup, stream, json_out, show, serve, save)
+            _finish(stats, setup, stream, json_out, show, serve, saving.final)
 
     @app.command("live")
     def live(
@@ -264,8 +288,8 @@ def register(app: typer.Typer) -> None:
         src = parse_source(source, **kw)
         camera_live = source.startswith("realsense")
         show = sys.stderr.isatty() and not json_out
-        with _saving(save) as tmp, src:
-            stream, setup = _open_stream(tmp, serve, connect, src.name, Path.cwd() / "live.rrd")
+        with _Saving(save) as saving, src:
+            stream, setup = _open_stream(saving, serve, connect, src.name, Path.cwd() / "live.rrd")
             try:
                 viz = RerunVisualizer(
                     stream, image_every=image_every, max_visual_rate_hz=max_rate or None
@@ -281,4 +305,4 @@ def register(app: typer.Typer) -> None:
             except BaseException:
                 stream.disconnect()  # close the temporary file before it is removed
                 raise
-            _finish(stats, setup, stream, json_out, show, serve, save)
+            _finish(stats, setup, stream, json_out, show, serve, saving.final)
