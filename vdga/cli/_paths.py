@@ -137,7 +137,8 @@ def check_output_dir(out: Path, *inputs: Path | None, what: str, option: str = "
         if inp is None:
             continue
         inp = Path(inp)
-        if _same(out, inp):
+        # (A folder of recordings may hold its own outputs: OUT/<name>/ beside them.)
+        if not inp.is_dir() and _same(out, inp):
             raise InputError(
                 f"{option} {out} is the input {inp}: choose another folder for the {what}"
             )
