@@ -158,7 +158,7 @@ def test_ctrl_c_leaves_nothing_a_rerun_takes_as_done(tmp_path, capsys):
     code, err = _interrupt(cmd, lambda: any(out.glob(".partial-*")), group=False)
     _assert_interrupted(code, err)
     assert read_marker(out) is None
-    assert list(out.iterdir()) == []  # nothing published, the partial folder removed
+    assert not out.exists() or list(out.iterdir()) == []  # nothing published, no partial folder
     code, _, _ = _run(capsys, "process", bag, "--mount", mount, "--out", out, "--no-rrd")
     assert code == 0 and read_marker(out) is not None
     assert (out / "ground.csv").exists()

@@ -267,7 +267,8 @@ def test_interrupt_leaves_nothing_a_rerun_takes_as_done(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         process_recording(rec, tmp_path / "fresh", mount=mount, config=new_cfg)
     monkeypatch.undo()
-    assert [p.name for p in (tmp_path / "fresh").iterdir()] == []
+    fresh = tmp_path / "fresh"  # a first run that did not finish leaves no folder at all
+    assert not fresh.exists()
     process_recording(rec, out, mount=mount, config=new_cfg)
     assert up_to_date(task) is not None
 

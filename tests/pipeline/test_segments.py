@@ -189,7 +189,8 @@ def test_a_full_disk_is_one_clear_error_and_publishes_nothing(tmp_path, monkeypa
     with pytest.raises(VdgaError, match="No space left on device") as err:
         process_recording(bag, tmp_path / "out", mount=mount, config=cfg)
     assert str(tmp_path / "out") in str(err.value) and calls
-    assert [p.name for p in (tmp_path / "out").iterdir()] == []
+    out = tmp_path / "out"  # (a first run that failed leaves no folder at all)
+    assert not out.exists()
 
 
 def test_segmented_model_without_test_strides_is_reported_not_evaluated(tmp_path):
