@@ -58,7 +58,7 @@ def ground_from_depth(rec, imu, mount, *, progress=None, random_state: int = 0):
     from vdga.ground import GroundPass
     from vdga.records import StreamKind
 
-    camera = rec.camera or mount.camera
+    camera = rec.intrinsics(mount)
     if camera is None:
         from vdga._errors import RecordingError
 
@@ -162,6 +162,15 @@ def load_walk(
     with open_recording(rec_path, **({} if topics is None else {"topics": topics})) as rec:
         imu = rec.read_imu()
         fin = imu.finite
+        if fin.sum() < 2:
+            from vdga._errors import RecordingError
+
+            raise RecordingError(
+                rec_path,
+                f"{int(fin.sum())} of {fin.size} IMU samples are finite (gyro/accel NaN or "
+                "inf): a phase model needs the IMU; check the IMU driver or --topic imu=...",
+                topic=rec.topic_map.imu,
+            )
         if not fin.all():
             from vdga._log import logger
 
@@ -409,6 +418,11 @@ def register(app: typer.Typer) -> None:
         _check_recs(recs)
         if protocol not in ("thesis", "honest"):
             raise InputError(f"--protocol must be 'thesis' or 'honest', got {protocol!r}")
+        if figure is not None:
+            from vdga.cli._paths import check_output
+
+            check_output(figure, *recs, model_path, mount, *ground_csv, option="--figure",
+                         what="error histogram (PNG)")  # fmt: skip
         model = load_model(model_path)
         cfg = _gait_config(fsr_threshold, default=model.fsr_threshold)
         mode = _ground_mode(model.features.uses_ground, ground_csv, len(recs))
@@ -444,7 +458,10 @@ def register(app: typer.Typer) -> None:
             d["dissertation_percent"] = DISSERTATION[base]
         if figure is not None:
             fig = _histogram({model.features.name: res.error})
-            fig.savefig(figure)
+            from vdga.cli._paths import atomic_output
+
+            with atomic_output(figure) as tmp:
+                fig.savefig(tmp)
             d["figure"] = str(figure)
         if json_out:
             typer.echo(json.dumps(d, indent=2, default=float))

@@ -21,7 +21,7 @@ def _status(msg: str) -> None:
     typer.echo(msg, err=True)
 
 
-def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str, fallback: Path):
+def _open_stream(saving: _Saving, serve: bool, connect: str | None, name: str, fallback: Path):
     """A recording stream to the requested sinks; the native viewer by default.
 
     Where no viewer can run and nothing else was asked for, the recording goes to
@@ -29,6 +29,7 @@ def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str,
     """
     from vdga.viz import open_recording_stream
 
+    save = saving.tmp
     spawn = not (serve or connect)
     rec, setup = open_recording_stream(
         save=save, spawn=spawn, serve=serve, connect=connect, recording_name=name
@@ -41,7 +42,7 @@ def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str,
         _status(
             f"vdga: warning: no viewer; writing {fallback} instead (open it with `rerun {fallback}`)"
         )
-        rec, setup = open_recording_stream(save=fallback, recording_name=name)
+        rec, setup = open_recording_stream(save=saving.fallback(fallback), recording_name=name)
     if setup.served_url:
         _status(f"web viewer: {setup.served_url}")
     return rec, setup
@@ -49,7 +50,7 @@ def _open_stream(save: Path | None, serve: bool, connect: str | None, name: str,
 
 def _progress(show: bool):
     def report(stats) -> None:
-        if show:
+        if show and stats.frames_processed:
             lat = stats.latency_ms_median
             sys.stderr.write(
                 f"\r{stats.frames_processed} frames processed, {stats.frames_dropped} dropped, "
@@ -60,14 +61,50 @@ def _progress(show: bool):
     return report
 
 
-def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool) -> None:
+class _Saving:
+    """Where the stream writes ``--save`` (or the no-viewer fallback file): a temporary name
+    beside it, moved onto it only once the run completed (leaving the ``with`` block). A run
+    that fails (a bad frame encoding, a size mismatch) or is interrupted leaves an older file
+    as it was and no partial file."""
+
+    def __init__(self, save: Path | None) -> None:
+        import contextlib
+
+        self.final = save
+        self.tmp: Path | None = None
+        self._stack = contextlib.ExitStack()
+
+    def __enter__(self) -> _Saving:
+        self._stack.__enter__()
+        if self.final is not None:
+            self.tmp = self._stack.enter_context(_atomic(self.final))
+        return self
+
+    def fallback(self, path: Path) -> Path:
+        self.final = path
+        self.tmp = self._stack.enter_context(_atomic(path))
+        return self.tmp
+
+    def __exit__(self, *exc: object):
+        return self._stack.__exit__(*exc)
+
+
+def _atomic(path: Path):
+    from vdga.cli._paths import atomic_output
+
+    return atomic_output(path)
+
+
+def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool,
+            save: Path | None = None) -> None:  # fmt: skip
     from vdga.viz import read_rrd_summary
 
     if show:
         sys.stderr.write("\r\033[K")
     rec.flush()
     out = stats.as_dict()
-    out["saved_to"] = str(setup.saved_to) if setup.saved_to else None
+    saved = save if save is not None and setup.saved_to else setup.saved_to
+    out["saved_to"] = str(saved) if saved else None
     out["viewer_spawned"] = setup.spawned
     out["served_url"] = setup.served_url
     out["warnings"] = list(setup.warnings)
@@ -79,17 +116,22 @@ def _finish(stats, setup, rec, json_out: bool, show: bool, serve: bool) -> None:
     if json_out:
         typer.echo(json.dumps(out, indent=2))
     else:
+        # Timing only when a frame was processed (medians of nothing printed "nan ms").
+        timing = (
+            f"; median {stats.process_ms_median:.1f} ms/frame, latency median "
+            f"{stats.latency_ms_median:.0f} ms, max {stats.latency_ms_max:.0f} ms"
+            if stats.frames_processed
+            else ("" if stats.frames_read else " (no depth frames: IMU and FSR only)")
+        )
         typer.echo(
             f"{stats.frames_processed}/{stats.frames_read} frames processed "
             f"({stats.frames_dropped} dropped), ground ok {stats.frames_ok}, "
-            f"no plane {stats.frames_no_plane}, invalid {stats.frames_invalid}; "
-            f"median {stats.process_ms_median:.1f} ms/frame, latency median "
-            f"{stats.latency_ms_median:.0f} ms, max {stats.latency_ms_max:.0f} ms"
+            f"no plane {stats.frames_no_plane}, invalid {stats.frames_invalid}{timing}"
         )
         for s in stats.skipped:
             typer.echo(f"  skipped: {s}")
-        if setup.saved_to:
-            typer.echo(f"wrote {setup.saved_to}")
+        if saved:
+            typer.echo(f"wrote {saved}")
     if serve:
         import time
 
@@ -172,15 +214,19 @@ def register(app: typer.Typer) -> None:
             side = sidecar_mount_path(rec) if mount is None else None
             check_output(save, rec, mount, side, option="--save", what="Rerun recording (.rrd)")
         show = sys.stderr.isatty() and not json_out
-        with BagSource(rec, mount=mount, preload_series=True) as source:
-            stream, setup = _open_stream(save, serve, connect, source.name,
+        with _Saving(save) as saving, BagSource(rec, mount=mount, preload_series=True) as source:
+            stream, setup = _open_stream(saving, serve, connect, source.name,
                                          Path.cwd() / f"{rec.stem}.rrd")  # fmt: skip
-            viz = RerunVisualizer(
-                stream, image_every=image_every, max_visual_rate_hz=max_rate or None
-            )
-            stats = run_stream(source, viz, ground=ground, progress=_progress(show))
-            viz.close()
-        _finish(stats, setup, stream, json_out, show, serve)
+            try:
+                viz = RerunVisualizer(
+                    stream, image_every=image_every, max_visual_rate_hz=max_rate or None
+                )
+                stats = run_stream(source, viz, ground=ground, progress=_progress(show))
+                viz.close()
+            except BaseException:
+                stream.disconnect()  # close the temporary file before it is removed
+                raise
+            _finish(stats, setup, stream, json_out, show, serve, saving.final)
 
     @app.command("live")
     def live(
@@ -242,17 +288,21 @@ def register(app: typer.Typer) -> None:
         src = parse_source(source, **kw)
         camera_live = source.startswith("realsense")
         show = sys.stderr.isatty() and not json_out
-        with src:
-            stream, setup = _open_stream(save, serve, connect, src.name, Path.cwd() / "live.rrd")
-            viz = RerunVisualizer(
-                stream, image_every=image_every, max_visual_rate_hz=max_rate or None
-            )
-            stats = run_stream(
-                src, viz,
-                realtime=realtime and not camera_live,
-                drop=realtime or camera_live,
-                queue_frames=queue, max_frames=max_frames, speed=speed,
-                progress=_progress(show),
-            )  # fmt: skip
-            viz.close()
-        _finish(stats, setup, stream, json_out, show, serve)
+        with _Saving(save) as saving, src:
+            stream, setup = _open_stream(saving, serve, connect, src.name, Path.cwd() / "live.rrd")
+            try:
+                viz = RerunVisualizer(
+                    stream, image_every=image_every, max_visual_rate_hz=max_rate or None
+                )
+                stats = run_stream(
+                    src, viz,
+                    realtime=realtime and not camera_live,
+                    drop=realtime or camera_live,
+                    queue_frames=queue, max_frames=max_frames, speed=speed,
+                    progress=_progress(show),
+                )  # fmt: skip
+                viz.close()
+            except BaseException:
+                stream.disconnect()  # close the temporary file before it is removed
+                raise
+            _finish(stats, setup, stream, json_out, show, serve, saving.final)

@@ -8,6 +8,7 @@ from vdga.io._imu_bias import read_accel_bias, write_accel_bias
 from vdga.io._inspect import inspect_recording
 from vdga.io._kalibr import (
     find_sidecar_mount,
+    read_camchain,
     read_mount,
     read_target,
     sidecar_mount_path,
@@ -33,6 +34,7 @@ __all__ = [
     "open_recording",
     "parse_topic_overrides",
     "read_accel_bias",
+    "read_camchain",
     "read_mount",
     "read_target",
     "sidecar_mount_path",

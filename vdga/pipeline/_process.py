@@ -362,7 +362,10 @@ def _inventory(rec, config: VdgaConfig, mount, report: RunReport) -> _Inventory:
         if want_truth
         else set()
     )
-    camera = rec.camera or (mount.camera if mount else None)
+    try:
+        camera, cam_problem = rec.intrinsics(mount), None
+    except RecordingError as exc:  # the IMU and FSR are still worth processing
+        camera, cam_problem = None, str(exc)
     kinds = set()
     if counts["imu"]:
         kinds.add(StreamKind.IMU)
@@ -375,7 +378,9 @@ def _inventory(rec, config: VdgaConfig, mount, report: RunReport) -> _Inventory:
     if counts["depth"] == 0:
         report.skip("ground: no depth frames on " + topics.depth)
     elif camera is None:
-        report.skip("ground: no camera intrinsics (no /cam_info, no mount camera)")
+        report.skip(
+            "ground: " + (cam_problem or "no camera intrinsics (no /cam_info, no mount camera)")
+        )
     else:
         kinds.add(StreamKind.DEPTH)
     return _Inventory(counts, kinds, want_truth, truth_topics, camera)
