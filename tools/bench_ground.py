@@ -69,8 +69,8 @@ def simulate(work: Path, terrain: str, size: str, duration_s: float, seed: int) 
 def load(path: Path, n_frames: int):
     """Frames (depth, true normal in C, gravity prior in C or None), evenly spread, with the
     ground visible; and the camera."""
-    from vdga.io import open_recording, read_mount
     from vdga.ground import GroundPass
+    from vdga.io import open_recording, read_mount
     from vdga.pipeline import imu_orientation_series
     from vdga.records import DepthFrame, StreamKind
 
