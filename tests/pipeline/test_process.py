@@ -356,7 +356,10 @@ def test_a_long_recording_in_segments_gives_the_whole_walks_rows(tmp_path):
     assert model["by_features"]["imu"]["honest_pct"]["median_abs"] < 3.0
     est = [r["phase"] for r in r_seg if r["phase_ref"]]
     assert sum(e != "" for e in est) > 0.95 * len(est)
-    assert gs["phase_labels_vs_truth_pct"]["median_abs"] < 0.5
+    # The test FSR is a step sampled at 100 Hz: the contact lies somewhere in the 10 ms
+    # before the first loaded sample, and the edge's onset is timed mid-interval (5 ms, 0.5 %
+    # of a 1 s stride; the truth is written at the loaded sample).
+    assert gs["phase_labels_vs_truth_pct"]["median_abs"] <= 0.5 + 1e-9
     vs = seg.summary["ground"]["vs_truth"]
     assert vs["frames_matched"] == whole.summary["ground"]["vs_truth"]["frames_matched"]
     assert vs["normal_error_deg"]["median"] < 0.5
