@@ -146,7 +146,7 @@ def test_view_save_failing_run_keeps_the_old_file(data, capsys):
 
 
 def test_view_save_interrupted_keeps_the_old_file(data, capsys, monkeypatch):
-    import vdga.viz._live as live
+    import vdga.pipeline as live
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt

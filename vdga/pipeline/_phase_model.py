@@ -272,7 +272,7 @@ class PhaseModels:
             # The ground estimates exist but none is usable (every depth frame zero or NaN):
             # gait.csv's phase was empty while the IMU-only model was fitted and scored.
             why = str(self.report["by_features"].get(main_name, "no ground estimates"))
-            run.notes.append(
+            run.report.note(
                 f"phase model on {main_name!r} could not be fitted (no usable ground estimate: "
                 f"{why.removeprefix('not computed: ')}); gait.csv phase from the 'imu' model"
             )
