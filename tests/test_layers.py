@@ -94,18 +94,10 @@ def test_the_checks_see_an_arrow_back_up_and_a_private_import(tmp_path):
     assert not _private("vdga.pipeline.process_recording")
 
 
-#: Modules allowed over the limit for now, and why (each must still be over it: the list
-#: cannot outlive its reason).
-_LONG_FOR_NOW = {
-    "vdga/geometry/_tilt.py": "issue 14 grew it on main (867 lines) while issue 18 ran",
-}
-
-
 def test_no_module_of_vdga_is_over_700_lines():
     sizes = {
         str(p.relative_to(ROOT)): len(p.read_text().splitlines())
         for p in sorted((ROOT / "vdga").rglob("*.py"))
     }
-    over = {k: n for k, n in sizes.items() if n > 700 and k not in _LONG_FOR_NOW}
+    over = {k: n for k, n in sizes.items() if n > 700}
     assert not over, over
-    assert all(sizes.get(k, 0) > 700 for k in _LONG_FOR_NOW), "drop it from _LONG_FOR_NOW"
