@@ -1,10 +1,12 @@
 """Benchmark the online phase estimator: time per IMU sample (target < 50 us).
 
 Prints the median and 99th percentile per-sample time of :class:`OnlinePhaseEstimator` for
-the dissertation's linear model (X_b) and the causal MLP model (IMU + orientation + ground +
-lags, with the phase-locked loop), beside two baselines measured in the same run: scikit-learn's
-own ``predict`` on one sample (how the model would run without the array forward pass), and
-the batch path's cost per sample. The machine is shared, so medians and ratios are reported.
+the dissertation's linear model (X_b), the causal MLP model (IMU + orientation + ground +
+lags, with the phase-locked loop) and the general model (boosted trees on the walk-frame
+features with ground, lags and the loop), beside baselines measured in the same run:
+scikit-learn's own ``predict`` on one sample (how the model would run without the array
+forward pass; for the trees, HistGradientBoostingRegressor's), and the batch path's cost per
+sample. The machine is shared, so medians and ratios are reported.
 
 Usage: .venv/bin/python tools/bench_gait.py [--samples 3000] [--json]
 """
@@ -20,6 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from vdga.gait import (
     GaitWalk,
+    GbmPhasorRegressor,
     GroundSeries,
     MlpPhasorRegressor,
     OnlinePhaseEstimator,
@@ -47,7 +50,8 @@ def synthetic_walk(n: int, seed: int = 0) -> GaitWalk:
     tg = t_ns[::3]
     thg = theta[::3]
     normal_c = np.stack([np.zeros_like(thg), -np.cos(thg), np.sin(thg)], 1)
-    ground = GroundSeries(tg, normal_c, 0.3 + 0.05 * np.sin(a[::3]))
+    nw = np.tile([0.0, 0.0, 1.0], (tg.size, 1))  # level ground
+    ground = GroundSeries(tg, normal_c, 0.3 + 0.05 * np.sin(a[::3]), nw)
     return GaitWalk("bench", t_ns, gyro, accel, R.as_quat(), t_ns, fsr_v, ground)
 
 
@@ -60,7 +64,7 @@ def time_online(model, walk: GaitWalk, n: int) -> np.ndarray:
     for i in range(n):
         t = stamps[i]
         while k < g.stamp_ns.size and g.stamp_ns[k] <= t:
-            est.update_plane(int(g.stamp_ns[k]), g.normal_c[k], float(g.height_m[k]))
+            est.update_plane(int(g.stamp_ns[k]), g.normal_c[k], float(g.height_m[k]), g.normal_w[k])
             k += 1
         gy, ac, q = walk.gyro_rad_s[i], walk.accel_m_s2[i], walk.quat_xyzw[i]
         t0 = time.perf_counter()
@@ -83,6 +87,12 @@ def main() -> None:
             "causal MLP + PLL",
             "imu+ground+orient+lags",
             MlpPhasorRegressor(max_iter=30),
+            TrackerConfig(),
+        ),
+        (
+            "general: walk frame, trees + PLL",
+            "inv+inv_norm+inv_up+inv_ground+lags",
+            GbmPhasorRegressor(),
             TrackerConfig(),
         ),
     ]:
@@ -115,8 +125,29 @@ def main() -> None:
         sk[i] = time.perf_counter() - t0
     sk_us = float(np.median(sk) * 1e6)
     for r in rows.values():
-        r["sklearn_single_predict_us"] = sk_us
-        r["online_vs_sklearn_predict"] = r["online_median_us"] / sk_us
+        r.setdefault("sklearn_single_predict_us", sk_us)
+        r.setdefault("online_vs_sklearn_predict", r["online_median_us"] / sk_us)
+    # Baseline for the trees: scikit-learn's HistGradientBoostingRegressor.predict on one
+    # sample (two of them, cos and sin, with the same settings).
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    gb = rows["general: walk frame, trees + PLL"]
+    Xg = np.random.default_rng(1).normal(size=(3000, gb["features"]))
+    hgbs = [
+        HistGradientBoostingRegressor(max_iter=150, max_leaf_nodes=15, max_depth=5,
+                                      early_stopping=False).fit(Xg, Xg[:, c])
+        for c in range(2)
+    ]  # fmt: skip
+    hk = np.empty(300)
+    for i in range(hk.size):
+        t0 = time.perf_counter()
+        for h in hgbs:
+            h.predict(Xg[i : i + 1])
+        hk[i] = time.perf_counter() - t0
+    gb["sklearn_single_predict_us"] = float(np.median(hk) * 1e6)
+    gb["online_vs_sklearn_predict"] = gb["online_median_us"] / gb["sklearn_single_predict_us"]
+    mlp_row = rows["causal MLP + PLL"]
+    gb["online_vs_causal_mlp"] = gb["online_median_us"] / mlp_row["online_median_us"]
     if args.json:
         print(json.dumps(rows, indent=2))
         return
@@ -130,6 +161,11 @@ def main() -> None:
     print(
         f"  baseline: scikit-learn MLPRegressor.predict on one sample: {sk_us:.1f} us "
         f"(online MLP path is {rows['causal MLP + PLL']['online_vs_sklearn_predict']:.2f} x that)"
+    )
+    print(
+        f"  baseline: scikit-learn HistGradientBoostingRegressor.predict (cos + sin) on one "
+        f"sample: {gb['sklearn_single_predict_us']:.1f} us (online trees path is "
+        f"{gb['online_vs_sklearn_predict']:.2f} x that, {gb['online_vs_causal_mlp']:.2f} x the MLP's)"
     )
 
 

@@ -43,19 +43,21 @@ from vdga.gait._trees import GbmPhasorRegressor
 
 #: name -> (features, regressor factory, tracker); raw regression and tracked both reported.
 IMU_MODELS = {
-    "previous default: MLP, sensor-frame IMU + orient + lags": (
-        "imu+orient+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
-    "walk frame (IMU + up) + lags, boosted trees": (
+    "general IMU: walk frame (IMU + up) + lags, boosted trees": (
         "inv+inv_norm+inv_up+lags", lambda: GbmPhasorRegressor(), TrackerConfig()),
-    "walk frame (IMU + up) + lags, MLP": (
-        "inv+inv_norm+inv_up+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
+    "previous default IMU: MLP, sensor-frame IMU + orient + lags": (
+        "imu+orient+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
 }  # fmt: skip
 GROUND_MODELS = {
-    "previous default: MLP, IMU + orient + camera ground + lags": (
-        "imu+orient+ground+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
-    "walk frame (IMU + up + ground in G) + lags, boosted trees": (
+    "general IMU + ground: walk frame (IMU + up + ground normal in G) + lags, boosted trees": (
+        "inv+inv_norm+inv_up+inv_ground_n+lags", lambda: GbmPhasorRegressor(), TrackerConfig()),
+    "walk frame (IMU + up + ground normal in G + relative height) + lags, boosted trees": (
         "inv+inv_norm+inv_up+inv_ground+lags", lambda: GbmPhasorRegressor(), TrackerConfig()),
+    "previous default IMU + ground: MLP, IMU + orient + camera ground + lags": (
+        "imu+orient+ground+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
 }  # fmt: skip
+#: Every TRAIN_STRIDE-th labelled sample trains (halves the fits on a shared machine).
+TRAIN_STRIDE = 2
 
 CONFIG = GaitConfig(fsr_threshold="auto")
 
@@ -127,7 +129,8 @@ def evaluate(models: dict, train: list, test: list) -> dict:
     out = {}
     for name, (feats, make, tracker) in models.items():
         t0 = time.perf_counter()
-        model = fit_phase_model(train, features=feats, regressor=make(), config=CONFIG,
+        rows = [np.arange(w.stamp_ns.size) % TRAIN_STRIDE == 0 for w in train]
+        model = fit_phase_model(train, rows, features=feats, regressor=make(), config=CONFIG,
                                 tracker=tracker)  # fmt: skip
         fit_s = time.perf_counter() - t0
         ys, raws, phs, tags = [], [], [], []
@@ -153,32 +156,38 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("eval_gait_pop"))
     ap.add_argument("--train", type=int, default=12, help="training people (IMU only)")
-    ap.add_argument("--test", type=int, default=8, help="test people, 2 donnings each")
+    ap.add_argument("--test", type=int, default=6, help="test people, 2 donnings each")
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--ground-train", type=int, default=5)
     ap.add_argument("--ground-test", type=int, default=3)
     ap.add_argument("--ground-duration", type=float, default=30.0)
     ap.add_argument("--population-seed", type=int, default=0)
     ap.add_argument("--no-ground", action="store_true")
+    ap.add_argument("--ground-only", action="store_true", help="skip the IMU-only part")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     seed = args.population_seed
     # People 0..train-1 train; the next `test` people are never seen in training.
     tr_ids = list(range(args.train))
     te_ids = list(range(100, 100 + args.test))
+    result: dict = {"population_seed": seed}
     t0 = time.perf_counter()
-    train = [imu_walk(args.out, s, 0, args.duration, seed)[0] for s in tr_ids]
+    train = (
+        []
+        if args.ground_only
+        else [imu_walk(args.out, s, 0, args.duration, seed)[0] for s in tr_ids]
+    )
     test = []
-    for s in te_ids:
+    for s in [] if args.ground_only else te_ids:
         for d in (0, 1):
             w, m, group = imu_walk(args.out, s, d, args.duration, seed)
             test.append((w, m, f"{group}, donning {d}"))
-    _log(f"{len(train) + len(test)} IMU walks in {time.perf_counter() - t0:.0f} s")
-    result = {
-        "population_seed": seed,
-        "imu": {"train_people": tr_ids, "test_people": te_ids, "duration_s": args.duration,
-                "models": evaluate(IMU_MODELS, train, test)},
-    }  # fmt: skip
+    if train:
+        _log(f"{len(train) + len(test)} IMU walks in {time.perf_counter() - t0:.0f} s")
+        result["imu"] = {
+            "train_people": tr_ids, "test_people": te_ids, "duration_s": args.duration,
+            "models": evaluate(IMU_MODELS, train, test),
+        }  # fmt: skip
     if not args.no_ground:
         g_tr = list(range(args.ground_train))
         g_te = list(range(100, 100 + args.ground_test))
@@ -190,10 +199,11 @@ def main() -> None:
                 gtest.append((w, m, f"{group}, donning {d}"))
         result["ground"] = {
             "train_people": g_tr, "test_people": g_te, "duration_s": args.ground_duration,
-            "models": evaluate({**IMU_MODELS, **GROUND_MODELS}, gtrain, gtest),
+            "models": evaluate({**GROUND_MODELS, **IMU_MODELS}, gtrain, gtest),
         }  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps(result, indent=1))
+    name = "results_ground.json" if args.ground_only else "results.json"
+    (args.out / name).write_text(json.dumps(result, indent=1))
     if args.json:
         print(json.dumps(result, indent=1))
         return

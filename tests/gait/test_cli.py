@@ -151,3 +151,17 @@ def test_eval_missing_model_and_recording(recs, capsys, tmp_path):
         ["gait", "eval", tmp_path / "none.bag", "--model", tmp_path / "x.json"], capsys
     )
     assert code == 1 and "no such recording" in err
+
+
+def test_default_estimator_is_the_general_walk_frame_model(recs, capsys, tmp_path):
+    model = tmp_path / "general.json"
+    code, out, err = _run(
+        ["gait", "fit", recs["a"], recs["b"], "--features", "imu", "-o", model, "--json"], capsys
+    )
+    assert code == 0, err
+    d = json.loads(model.read_text())
+    assert d["regressor"]["kind"] == "trees" and d["tracker"] is not None
+    assert d["features"]["name"] == "inv+inv_norm+inv_up+lags"
+    code, out, err = _run(["gait", "eval", recs["c"], "--model", model, "--json"], capsys)
+    assert code == 0, err
+    assert 0 < json.loads(out)["errors_percent"]["rmse"] < 10

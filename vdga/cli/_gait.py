@@ -196,30 +196,65 @@ def load_walk(
     )
 
 
-def estimator_for(kind: str, features: str):
-    """(feature string, regressor, tracker) of ``--estimator thesis|causal``.
+#: Tokens of ``--features`` and their walk-frame (donning-invariant) counterparts used by
+#: ``--estimator general``.
+_GENERAL_TOKENS = {"imu": "inv+inv_norm", "orient": "inv_up", "ground": "inv_ground"}
 
-    ``thesis``: the dissertation's least squares on the phasor of exactly ``features``.
-    ``causal``: a small MLP on ``features`` + the IMU orientation + causal lags/low-passes,
-    followed by the phase-locked loop (all online-capable).
+
+def general_features(features: str) -> str:
+    """The walk-frame feature string of ``--estimator general`` for ``--features``: ``imu``
+    -> gyro/accel in the walk frame and the normalised rate; ``ground`` -> the world ground
+    normal in the walk frame and the height against its running mean; the IMU's up direction
+    in the walk frame when the recording has an orientation (``orient``, always added for
+    recordings: vdga's IMU messages carry one); causal lags."""
+    from vdga._errors import InputError
+
+    toks = [t.strip() for t in features.lower().split("+") if t.strip()]
+    if "imu" not in toks:
+        raise InputError(f"--estimator general needs 'imu' in --features, got {features!r}")
+    out: list[str] = []
+    for t in [*toks, "orient"]:
+        g = _GENERAL_TOKENS.get(t, t if t.startswith("inv") else None)
+        if g is None:
+            raise InputError(
+                f"--estimator general: feature token {t!r} has no walk-frame form "
+                "(use imu, orient, ground)"
+            )
+        out += [x for x in g.split("+") if x not in out]
+    return "+".join([*out, "lags"])
+
+
+def estimator_for(kind: str, features: str):
+    """(feature string, regressor, tracker) of ``--estimator general|thesis|causal``.
+
+    ``general`` (default): boosted trees on the walk-frame features (invariant to how the
+    unit was put on) with causal lags, followed by the phase-locked loop; what generalises to
+    other people and donnings (docs/gait.md). ``thesis``: the dissertation's least squares on
+    the phasor of exactly ``features``. ``causal``: a small MLP on ``features`` + the IMU
+    orientation + causal lags/low-passes, followed by the phase-locked loop (all
+    online-capable).
     """
     from vdga._errors import InputError
-    from vdga.gait import MlpPhasorRegressor, PhasorRegressor, TrackerConfig
+    from vdga.gait import GbmPhasorRegressor, MlpPhasorRegressor, PhasorRegressor, TrackerConfig
 
+    if kind == "general":
+        return general_features(features), GbmPhasorRegressor(), TrackerConfig()
     if kind == "thesis":
         return features, PhasorRegressor(), None
     if kind == "causal":
         toks = features.split("+")
         extra = [t for t in ("orient", "lags") if t not in toks]
         return "+".join(toks + extra), MlpPhasorRegressor(), TrackerConfig()
-    raise InputError(f"--estimator must be 'thesis' or 'causal', got {kind!r}")
+    raise InputError(f"--estimator must be 'general', 'thesis' or 'causal', got {kind!r}")
 
 
 def regressor_of(model):
     """An unfitted regressor with the settings a saved model was fitted with."""
-    from vdga.gait import MlpPhasorRegressor, PhasorRegressor
+    from vdga.gait import GbmPhasorRegressor, MlpPhasorRegressor, PhasorRegressor
 
     params = dict(model.regressor.get("params", {}))
+    if model.regressor["kind"] == "trees":
+        return GbmPhasorRegressor(**params)
     if model.regressor["kind"] == "mlp":
         if "hidden_layer_sizes" in params:
             params["hidden_layer_sizes"] = tuple(params["hidden_layer_sizes"])
@@ -318,9 +353,9 @@ def register(app: typer.Typer) -> None:
             help="Heel-strike threshold for the labels.",
         ),
         estimator: str = typer.Option(
-            "causal",
+            "general",
             "--estimator",
-            help="thesis (least squares on the phasor, dissertation 7.2.2) or causal (MLP on causal lags + phase-locked loop).",
+            help="general (boosted trees on donning-invariant walk-frame features + lags + phase-locked loop; generalises to other people), thesis (least squares on the phasor, dissertation 7.2.2) or causal (MLP on sensor-frame lags + phase-locked loop).",
         ),
         ground_csv: list[Path] = csv_opt,
         json_out: bool = typer.Option(False, "--json", help="Print the model's summary as JSON."),

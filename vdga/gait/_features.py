@@ -43,6 +43,7 @@ _TOKENS: dict[str, tuple[str, ...]] = {
     "inv_norm": ("gyro_gn",),
     "inv_up": ("gravity_g",),
     "inv_ground": ("ground_normal_g", "height_rel"),
+    "inv_ground_n": ("ground_normal_g",),
 }
 #: Walk frame defaults: 1 s blocks, statistics forgotten over ~60 s, first frame after 2 s.
 DEFAULT_FRAME_BLOCK_S = 1.0

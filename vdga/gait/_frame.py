@@ -139,7 +139,8 @@ class FrameState:
     """The same frame sample by sample: ``push`` each sample, read ``R_GS``, ``rms``,
     ``height_mean`` (None / NaN before the first frame)."""
 
-    __slots__ = ("R_GS", "_a", "_g", "_h", "_i", "_k", "_run", "height_mean", "rms", "settings")
+    __slots__ = ("R_GS", "R_list", "_a", "_g", "_h", "_i", "_k", "_run", "height_mean", "rms",
+                 "settings")  # fmt: skip
 
     def __init__(self, settings: FrameSettings) -> None:
         self.settings = settings
@@ -151,6 +152,7 @@ class FrameState:
         self._k = 0
         self._run = _Running()
         self.R_GS: np.ndarray | None = None
+        self.R_list: list | None = None  # R_GS as nested Python floats (the online path)
         self.rms = math.nan
         self.height_mean = math.nan
 
@@ -167,6 +169,7 @@ class FrameState:
             self._k += 1
             if self._k >= self.settings.warmup_blocks:
                 self.R_GS, self.rms, self.height_mean = self._run.frame()
+                self.R_list = self.R_GS.tolist()
 
 
 # Rotations written as the same elementwise products and sums in the batch and the online
@@ -193,3 +196,21 @@ def world_in_sensor(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     c1 = v0 * (2 * (x * y - w * z)) + v1 * (1 - 2 * (x * x + z * z)) + v2 * (2 * (y * z + w * x))
     c2 = v0 * (2 * (x * z + w * y)) + v1 * (2 * (y * z - w * x)) + v2 * (1 - 2 * (x * x + y * y))
     return np.stack([c0, c1, c2], axis=-1)
+
+
+def rotate_list(R: list, v: list) -> list:
+    """R @ v on Python floats (R as nested lists): the same operations, in the same order, as
+    :func:`rotate_rows` (IEEE doubles either way), ~10x cheaper than arrays for one sample."""
+    v0, v1, v2 = v
+    return [r[0] * v0 + r[1] * v1 + r[2] * v2 for r in R]
+
+
+def world_in_sensor_list(q: list, v: list) -> list:
+    """:func:`world_in_sensor` for one sample on Python floats (the same expressions)."""
+    x, y, z, w = q
+    v0, v1, v2 = v
+    return [
+        v0 * (1 - 2 * (y * y + z * z)) + v1 * (2 * (x * y + w * z)) + v2 * (2 * (x * z - w * y)),
+        v0 * (2 * (x * y - w * z)) + v1 * (1 - 2 * (x * x + z * z)) + v2 * (2 * (y * z + w * x)),
+        v0 * (2 * (x * z + w * y)) + v1 * (2 * (y * z - w * x)) + v2 * (1 - 2 * (x * x + y * y)),
+    ]

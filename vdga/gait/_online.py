@@ -8,7 +8,7 @@ import numpy as np
 
 from vdga._errors import InputError
 from vdga.base import Estimator
-from vdga.gait._frame import FrameState, rotate_one, world_in_sensor
+from vdga.gait._frame import FrameState, rotate_list, world_in_sensor_list
 from vdga.gait._models import PhaseModel
 from vdga.gait._tracker import PhaseTracker
 
@@ -23,7 +23,7 @@ def _up_in_sensor(q: np.ndarray) -> np.ndarray:
     return np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
 
 
-_UP = np.array([0.0, 0.0, 1.0])
+_UP = [0.0, 0.0, 1.0]
 
 
 class OnlinePhaseEstimator(Estimator):
@@ -114,29 +114,16 @@ class OnlinePhaseEstimator(Estimator):
         fr = self._frame
         if fr is not None:
             # Every sample feeds the walk frame, also before the features are complete.
-            R, rms, hmean = fr.R_GS, fr.rms, fr.height_mean
+            # The frame in force for this sample: fixed at the last block end, before the
+            # sample itself can close a block.
+            R, rms, hmean = fr.R_list, fr.rms, fr.height_mean
             fr.push(gyro, accel, self._plane_h)
             if R is None:
                 return None
+            return self._frame_base(R, rms, hmean, gyro, accel, quat)
         parts = []
         for g in self._groups:
-            if g == "gyro_g":
-                parts.append(rotate_one(R, gyro))
-            elif g == "gyro_gn":
-                parts.append(rotate_one(R, gyro) / rms)
-            elif g == "accel_g":
-                parts.append(rotate_one(R, accel))
-            elif g == "gravity_g":
-                parts.append(rotate_one(R, world_in_sensor(quat, _UP)))
-            elif g == "ground_normal_g":
-                if self._plane_nw is None:
-                    return None
-                parts.append(rotate_one(R, world_in_sensor(quat, self._plane_nw)))
-            elif g == "height_rel":
-                if not (math.isfinite(self._plane_h) and math.isfinite(hmean)):
-                    return None
-                parts.append((self._plane_h - hmean,))
-            elif g == "gyro":
+            if g == "gyro":
                 parts.append(gyro)
             elif g == "accel":
                 parts.append(accel)
@@ -157,6 +144,49 @@ class OnlinePhaseEstimator(Estimator):
                     return None
                 parts.append((self._plane_h,))
         return np.concatenate(parts)
+
+    def _frame_base(self, R, rms, hmean, gyro, accel, quat) -> np.ndarray | None:
+        # Python floats throughout (one array at the end): a handful of 3-vectors through
+        # numpy would cost more than the rest of the sample.
+        out: list[float] = []
+        q = None if quat is None else quat.tolist() if hasattr(quat, "tolist") else list(quat)
+        for g in self._groups:
+            if g in ("gyro_g", "gyro_gn"):
+                v = rotate_list(R, list(gyro.tolist() if hasattr(gyro, "tolist") else gyro))
+                out += v if g == "gyro_g" else [c / rms for c in v]
+            elif g == "accel_g":
+                out += rotate_list(R, list(accel.tolist() if hasattr(accel, "tolist") else accel))
+            elif g == "gravity_g":
+                out += rotate_list(R, world_in_sensor_list(q, _UP))
+            elif g == "ground_normal_g":
+                if self._plane_nw is None:
+                    return None
+                out += rotate_list(R, world_in_sensor_list(q, self._plane_nw.tolist()))
+            elif g == "height_rel":
+                if not (math.isfinite(self._plane_h) and math.isfinite(hmean)):
+                    return None
+                out.append(self._plane_h - hmean)
+            elif g == "gyro":
+                out += list(gyro)
+            elif g == "accel":
+                out += list(accel)
+            elif g == "gravity":
+                out += _up_in_sensor(quat).tolist()
+            elif g == "quat":
+                out += list(quat)
+            elif g == "ground_normal":
+                if self._plane_n is None:
+                    return None
+                out += self._plane_n.tolist()
+            elif g == "ground_normal_w":
+                if self._plane_nw is None:
+                    return None
+                out += self._plane_nw.tolist()
+            else:  # ground_height
+                if not math.isfinite(self._plane_h):
+                    return None
+                out.append(self._plane_h)
+        return np.array(out)
 
     def estimate(
         self,
