@@ -91,7 +91,7 @@ def main() -> None:
         ),
         (
             "general: walk frame, trees + PLL",
-            "inv+inv_norm+inv_up+inv_ground+lags",
+            "inv+inv_norm+inv_up+inv_ground_n+lags",
             GbmPhasorRegressor(),
             TrackerConfig(),
         ),

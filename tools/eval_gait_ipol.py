@@ -2,8 +2,8 @@
 
 Every trial of the 20-trial subset in ``../shared/data/ipol_gait`` (14 subjects, 26-79 years)
 is labelled from its hand-checked heel strikes (the ``end`` of each RightFootEvents swing).
-Subjects are split into 4 folds of 3-4; each fold is tested by models trained on the other
-10-11 subjects (no trial of a test subject is ever in training). Compared:
+Subjects are split into 2 folds of 7 (``--folds 4``: 4 folds of 3-4); each fold is tested by
+models trained on the other subjects (no trial of a test subject is ever in training). Compared:
 
 - the baseline the issue names: a plain lagged-window gradient-boosting model (raw sensor-frame
   gyro and accel at lags 0-300 ms every 30 ms, scikit-learn's HistGradientBoostingRegressor
@@ -16,7 +16,7 @@ Trials with lost packets inside the trial (6-1, 7-1, 7-2, 8-1, 11-1) are put on 
 100 Hz grid of the packet counter (linear over the gaps; the README: the events line up with
 the packet counter there); the others use the row number, as the data set's own code.
 
-Usage: .venv/bin/python tools/eval_gait_ipol.py [--json] [--quick]
+Usage: .venv/bin/python tools/eval_gait_ipol.py [--json] [--folds 2|4]
 """
 
 from __future__ import annotations
@@ -45,12 +45,14 @@ TRIALS = ["1-1", "1-2", "2-1", "3-1", "3-2", "4-1", "4-2", "5-1", "6-1", "7-1", 
           "9-1", "10-1", "11-1", "12-1", "12-2", "13-1", "13-2", "14-1"]  # fmt: skip
 #: Trials with lost right-foot packets inside TrialBoundaries (the data set's README).
 LOSSY = {"6-1", "7-1", "7-2", "8-1", "11-1"}
-#: Subject folds mixing ages (7, 10, 13 are 66-79 years): each fold is tested by models fitted
-#: on the other 10-11 subjects.
-FOLDS = [(1, 4, 7, 12), (2, 6, 10, 14), (3, 5, 13), (8, 9, 11)]
+#: Two folds of 7 subjects, mixing ages (7, 10, 13 are 66-79 years): each half is tested by
+#: models fitted on the other half (two folds keep the run within ~25 min on a shared
+#: 2-core machine; ``--folds 4`` splits 3-4 subjects out at a time).
+FOLDS = [(1, 2, 4, 6, 7, 10, 12), (3, 5, 8, 9, 11, 13, 14)]
+FOLDS_4 = [(1, 4, 7, 12), (2, 6, 10, 14), (3, 5, 13), (8, 9, 11)]
 #: Every TRAIN_STRIDE-th labelled sample trains (100 Hz is oversampled for the fit; this
-#: halves the fitting time on a shared machine); every sample is tested.
-TRAIN_STRIDE = 2
+#: quarters the fitting time on a shared machine); every sample is tested.
+TRAIN_STRIDE = 4
 #: The baseline's lags: 0-300 ms every 30 ms (samples at 100 Hz).
 BASELINE_LAGS = tuple(range(0, 31, 3))
 
@@ -112,11 +114,14 @@ def baseline_fold(train: list[GaitWalk], test: list[GaitWalk]) -> list[np.ndarra
 #: name -> (features, regressor factory, tracker); tracked models are reported with and
 #: without their phase-locked loop (the raw regression).
 MODELS = {
+    "general (default): walk frame + lags, boosted trees": (
+        "inv+inv_norm+lags", lambda: GbmPhasorRegressor(), TrackerConfig()),
+}  # fmt: skip
+#: vdga's previous default (``--with-previous``; README before issue 14: 4.66 % on the old
+#: 7/6-trial split, 8.9 % measured elsewhere on 10 young -> other subjects).
+PREVIOUS = {
     "previous default: MLP, sensor-frame IMU + lags": (
         "imu+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
-    "walk frame + lags, boosted trees": (
-        "inv+inv_norm+lags", lambda: GbmPhasorRegressor(), TrackerConfig()),
-    "walk frame + lags, MLP": ("inv+inv_norm+lags", lambda: MlpPhasorRegressor(), TrackerConfig()),
 }  # fmt: skip
 
 
@@ -169,15 +174,19 @@ def run(models: dict, folds=FOLDS) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--quick", action="store_true", help="two folds only")
+    ap.add_argument("--folds", type=int, choices=(2, 4), default=2)
+    ap.add_argument("--with-previous", action="store_true", help="also vdga's previous default")
     args = ap.parse_args()
     if not DATA.exists():
         sys.exit(f"{DATA}: ipol_gait not found")
-    r = run(MODELS, FOLDS[:2] if args.quick else FOLDS)
+    models = {**MODELS, **PREVIOUS} if args.with_previous else MODELS
+    r = run(models, FOLDS_4 if args.folds == 4 else FOLDS)
     if args.json:
         print(json.dumps(r, indent=1))
         return
-    print("ipol_gait right-foot IMU, leave-subjects-out (4 folds of 14 subjects; 20 trials)")
+    print(
+        f"ipol_gait right-foot IMU, leave-subjects-out ({len(r['folds'])} folds of 14 subjects; 20 trials)"
+    )
     print(
         f"  {'model':56s} {'RMSE':>6s} {'±10%':>6s} {'<65 RMSE':>9s} {'>=65 RMSE':>9s} {'missing':>8s}"
     )

@@ -198,13 +198,14 @@ def load_walk(
 
 #: Tokens of ``--features`` and their walk-frame (donning-invariant) counterparts used by
 #: ``--estimator general``.
-_GENERAL_TOKENS = {"imu": "inv+inv_norm", "orient": "inv_up", "ground": "inv_ground"}
+_GENERAL_TOKENS = {"imu": "inv+inv_norm", "orient": "inv_up", "ground": "inv_ground_n"}
 
 
 def general_features(features: str) -> str:
     """The walk-frame feature string of ``--estimator general`` for ``--features``: ``imu``
     -> gyro/accel in the walk frame and the normalised rate; ``ground`` -> the world ground
-    normal in the walk frame and the height against its running mean; the IMU's up direction
+    normal in the walk frame (the camera height is left out: with it the phase was worse on
+    held-out people, docs/gait.md); the IMU's up direction
     in the walk frame when the recording has an orientation (``orient``, always added for
     recordings: vdga's IMU messages carry one); causal lags."""
     from vdga._errors import InputError
@@ -221,6 +222,9 @@ def general_features(features: str) -> str:
                 "(use imu, orient, ground)"
             )
         out += [x for x in g.split("+") if x not in out]
+    # One column order whatever the token order (the models of tools/eval_gait_population.py).
+    order = ["inv", "inv_norm", "inv_up", "inv_ground_n", "inv_ground"]
+    out.sort(key=lambda t: order.index(t) if t in order else len(order))
     return "+".join([*out, "lags"])
 
 
