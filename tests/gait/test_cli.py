@@ -103,17 +103,21 @@ def test_fit_and_eval_imu_thesis_and_honest(recs, capsys, tmp_path):
     assert "dissertation" in out and "thesis protocol" in out
 
 
-def test_causal_ground_model_from_ground_csv(recs, capsys, tmp_path):
+@pytest.mark.parametrize(
+    ("estimator", "group"), [("causal", "ground_normal"), ("general", "ground_normal_g")]
+)
+def test_ground_model_from_ground_csv(recs, capsys, tmp_path, estimator, group):
     d = recs["dir"]
     model = tmp_path / "xb.json"
     code, out, err = _run(
         ["gait", "fit", recs["a"], recs["b"], "--features", "imu+ground", "--mount", d / "mount.yaml",
-         "--ground-csv", d / "a.ground.csv", "--ground-csv", d / "b.ground.csv", "--fsr-threshold", "auto", "-o", model],
+         "--ground-csv", d / "a.ground.csv", "--ground-csv", d / "b.ground.csv", "--fsr-threshold", "auto",
+         "--estimator", estimator, "-o", model],
         capsys,
     )  # fmt: skip
     assert code == 0, err
     saved = json.loads(model.read_text())
-    assert saved["fsr_threshold"] == "auto" and "ground_normal" in saved["features"]["groups"]
+    assert saved["fsr_threshold"] == "auto" and group in saved["features"]["groups"]
     fig = tmp_path / "fig29.png"
     code, out, err = _run(
         ["gait", "eval", recs["c"], "--model", model, "--mount", d / "mount.yaml",
