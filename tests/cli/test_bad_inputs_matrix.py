@@ -330,3 +330,13 @@ def test_view_without_a_viewer_failing_keeps_the_old_fallback_file(data, capsys,
            ["encoding 'weird'"], warnings_ok=True)  # fmt: skip
     assert old.read_bytes() == b"an older recording " * 100
     assert sorted(p.name for p in tmp_path.iterdir()) == ["badenc.rrd"]
+
+
+def test_view_without_a_viewer_in_an_unwritable_folder(data, capsys, read_only, monkeypatch):
+    """No display, no --save and a working folder that cannot be written: one line naming the
+    fallback file and the way out (--save), not the recorder's traceback."""
+    monkeypatch.chdir(read_only)
+    _check(["view", data["rec"]], capsys, data, 1,
+           ["no viewer, so", data["rec"].stem + ".rrd", "cannot write in folder", "--save PATH"],
+           warnings_ok=True)  # fmt: skip
+    assert list(read_only.iterdir()) == []

@@ -81,6 +81,13 @@ class _Saving:
         return self
 
     def fallback(self, path: Path) -> Path:
+        from vdga.cli._paths import check_writable
+
+        # Chosen mid-run (no viewer could start): the folder is checked before the stream
+        # opens, or an unwritable working folder ends in the recorder's own traceback.
+        check_writable(
+            path.parent, path, option="no viewer, so", what="Rerun recording (pass --save PATH)"
+        )
         self.final = path
         self.tmp = self._stack.enter_context(_atomic(path))
         return self.tmp
