@@ -247,17 +247,19 @@ def plot_phase_error_histogram(errors: dict[str, np.ndarray], *, ax=None, bins: 
     errors : dict
         Label -> wrapped errors (cycles), e.g. ``{"IMU": e_a, "IMU + ground": e_b}``.
     ax : matplotlib Axes, optional
+        Draw into these (the caller then lays its figure out); default a new figure.
 
     Returns
     -------
     matplotlib Figure
     """
-    import matplotlib
+    own = ax is None
+    if own:
+        import matplotlib
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
 
-    if ax is None:
         fig, ax = plt.subplots(figsize=(6.0, 3.6), dpi=120)
     else:
         fig = ax.figure
@@ -276,5 +278,7 @@ def plot_phase_error_histogram(errors: dict[str, np.ndarray], *, ax=None, bins: 
     ax.set_ylabel("share of samples [%]")
     ax.set_xlim(-50, 50)
     ax.legend(frameon=False, fontsize=8)
-    fig.tight_layout()
+    if own:
+        # A caller's axes are laid out by the caller (once, with all its other artists).
+        fig.tight_layout()
     return fig

@@ -19,6 +19,8 @@ __all__ = ["cycle_profile", "write_figures"]
 _XYZ = (("x", "tab:red"), ("y", "tab:green"), ("z", "tab:blue"))
 #: Most frames Figure 28's scatter draws (a 30-minute walk at 45 fps has 81,000).
 _SCATTER_POINTS = 100_000
+#: Subplot margins (figure fractions) of every figure; a figure may change some.
+_MARGINS = {"left": 0.12, "right": 0.97, "bottom": 0.08, "top": 0.95, "hspace": 0.1}
 
 
 def cycle_profile(
@@ -62,30 +64,39 @@ def write_figures(
     correction) and the gait stage's phase at each frame, with the angle to the true normal
     from ``frame_errors``; Figure 29 from the phase errors of the test part.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    # Figure objects drawn by the Agg canvas directly: no pyplot (its import and figure
+    # manager cost ~0.2-0.4 s a run and nothing here is shown on screen).
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     folder.mkdir(parents=True, exist_ok=True)
     g = gait.result_
     profiles = g.get("profiles") or {}
     written: list[str] = []
 
+    def figure(size, **margins):
+        # Fixed margins instead of a layout engine: with one, savefig draws every figure twice
+        # (layout, then pixels); these leave room for the titles, labels and tick labels.
+        fig = Figure(figsize=size)
+        FigureCanvasAgg(fig)
+        fig.subplots_adjust(**(_MARGINS | margins))
+        return fig
+
     def save(fig, name):
         fig.savefig(folder / name, dpi=110)
-        plt.close(fig)
         written.append(name)
 
     if "voltage" in profiles:
-        fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+        fig = figure((6, 3.5), bottom=0.14, top=0.91)
+        ax = fig.subplots()
         _plot_band(ax, profiles["voltage"].result(), "tab:orange", "FSR voltage (mean ± std)")
         ax.set(xlabel="gait cycle [%]", ylabel="voltage [V]", xlim=(0, 100),
                title=f"Fig. 26 — FSR across the gait cycle ({title})")  # fmt: skip
         ax.legend(loc="upper right")
         save(fig, "fig26_fsr_cycle.png")
     if "gyro_x" in profiles:
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 6), sharex=True, layout="constrained")
+        fig = figure((6, 6))
+        a1, a2 = fig.subplots(2, 1, sharex=True)
         for axis, color in _XYZ:
             _plot_band(a1, profiles[f"gyro_{axis}"].result(), color, f"ω_{axis}")
             _plot_band(a2, profiles[f"accel_{axis}"].result(), color, f"s_{axis}")
@@ -108,7 +119,8 @@ def write_figures(
             err = np.full(nw.shape[0], np.nan)
             cross = np.linalg.norm(np.cross(nw[ok], mean_n), axis=1)
             err[ok] = np.degrees(np.arctan2(cross, nw[ok] @ mean_n))
-            fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 6), sharex=True, layout="constrained")
+            fig = figure((6, 6))
+            a1, a2 = fig.subplots(2, 1, sharex=True)
             # At most _SCATTER_POINTS frames drawn (evenly), so that the figure's own copies
             # do not grow with the recording; the band below uses every frame.
             show = np.flatnonzero(ok)
@@ -132,8 +144,8 @@ def write_figures(
     if errors:
         from vdga.gait import plot_phase_error_histogram
 
-        fig = plot_phase_error_histogram(errors)
+        fig = figure((6.0, 3.6), bottom=0.14, top=0.91)
+        plot_phase_error_histogram(errors, ax=fig.subplots())
         fig.axes[0].set_title(f"Fig. 29 — phase error on the test part ({title})", fontsize=10)
-        fig.tight_layout()
         save(fig, "fig29_phase_error_hist.png")
     return written
