@@ -67,7 +67,13 @@ class OnlinePhaseEstimator(Estimator):
         self._trees = self.model.trees
         self._lags = spec.lag_samples
         self._ema_a = np.asarray(spec.ema_coefs)
+        # Per-sample constants precomputed (each small numpy call costs ~1-3 us here).
+        self._ema_ac = self._ema_a[:, None]
+        self._ema_bc = 1.0 - self._ema_ac
+        self._needs_quat = spec.uses_orientation
         self._nbuf = (max(self._lags) + 1) if self._lags else 1
+        # Ring-buffer rows of all lags for each write position: one fancy index per sample.
+        self._lag_rows = (np.arange(self._nbuf)[:, None] - np.asarray(self._lags, int)) % self._nbuf
         self._buf = None
         self._pos = 0
         self._ema = None
@@ -199,7 +205,7 @@ class OnlinePhaseEstimator(Estimator):
         the estimate (``phase_``, ``cadence_hz_``, ``time_to_heel_strike_s_``)."""
         if not hasattr(self, "_buf"):
             self.reset()
-        if quat_xyzw is None and self.model.features.uses_orientation:
+        if quat_xyzw is None and self._needs_quat:
             raise InputError("this model needs the IMU orientation (quat_xyzw)")
         x = self._base(gyro_rad_s, accel_m_s2, quat_xyzw)
         if x is None:
@@ -210,22 +216,18 @@ class OnlinePhaseEstimator(Estimator):
             # The batch filter's first step (scipy's lfilter settled at the first row):
             # (1 - a) x + a x, which is x only to the last bit; the same numbers keep a tree
             # model's comparisons identical online and offline.
-            a = self._ema_a[:, None]
-            self._ema = (1.0 - a) * x + a * x
+            self._ema = self._ema_bc * x + self._ema_ac * x
             self._pos = 0
         else:
-            self._pos = (self._pos + 1) % self._nbuf
-            self._buf[self._pos] = x
+            pos = self._pos + 1
+            self._pos = pos = 0 if pos == self._nbuf else pos
+            self._buf[pos] = x
             if self._ema_a.size:
-                a = self._ema_a[:, None]
-                self._ema = a * self._ema + (1.0 - a) * x
-        if self._lags or self._ema_a.size:
-            feats = [x]
-            nb = self._nbuf
-            for lag in self._lags:
-                feats.append(self._buf[(self._pos - lag) % nb])
-            feats.append(self._ema.ravel())
-            f = np.concatenate(feats)
+                self._ema = self._ema_ac * self._ema + self._ema_bc * x
+        if self._lags:
+            f = np.concatenate((x, self._buf[self._lag_rows[self._pos]].ravel(), self._ema.ravel()))
+        elif self._ema_a.size:
+            f = np.concatenate((x, self._ema.ravel()))
         else:
             f = x
         if self._trees is not None:
