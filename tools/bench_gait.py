@@ -134,7 +134,7 @@ def main() -> None:
     gb = rows["general: walk frame, trees + PLL"]
     Xg = np.random.default_rng(1).normal(size=(3000, gb["features"]))
     hgbs = [
-        HistGradientBoostingRegressor(max_iter=150, max_leaf_nodes=15, max_depth=5,
+        HistGradientBoostingRegressor(max_iter=60, learning_rate=0.25, max_leaf_nodes=15, max_depth=4,
                                       early_stopping=False).fit(Xg, Xg[:, c])
         for c in range(2)
     ]  # fmt: skip

@@ -86,12 +86,16 @@ class TreeArrays:
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
         """Phasor (2,) for one predictor vector x (F,): the same numbers as ``predict``
-        (all trees step down together, five small array operations per level)."""
+        (all trees step down together, three small array operations per level)."""
+        # Every node's comparison at once (one take and one compare over the M nodes, ~2500
+        # for the default model), then each level only looks its nodes' results up: fewer
+        # numpy calls, which is what a single sample costs (~8 % less than comparing per level).
+        right = x.take(self.feature) > self.threshold
         node = self.roots
-        feature, threshold, child = self.feature, self.threshold, self._child_flat
+        child = self._child_flat
         for _ in range(self.depth):
             # 1-D take on the flat (M * 2) child table: ~10 % cheaper than 2-D indexing.
-            node = child.take((node << 1) | (x.take(feature.take(node)) > threshold.take(node)))
+            node = child.take((node << 1) | right.take(node))
         if self._split is None:
             return self.value[node] @ self._w + self.baseline
         return np.add.reduceat(self.value.take(node), self._split) + self.baseline
@@ -173,10 +177,10 @@ class GbmPhasorRegressor(BasePhaseRegressor):
     def __init__(
         self,
         *,
-        max_iter: int = 150,
-        learning_rate: float = 0.1,
+        max_iter: int = 60,
+        learning_rate: float = 0.25,
         max_leaf_nodes: int = 15,
-        max_depth: int = 5,
+        max_depth: int = 4,
         min_samples_leaf: int = 40,
         l2_regularization: float = 1.0,
         random_state: int = 0,
