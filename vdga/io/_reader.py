@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from vdga._errors import RecordingError, VdgaError
-from vdga.geometry import PinholeCamera
+from vdga.geometry import MountCalibration, PinholeCamera
 from vdga.io._decode import decode_camera_info, decode_depth, decode_intensity, header_ns
 from vdga.io._series import ImuSeries, StampedArray, TruthSeries
 from vdga.io._sniff import sniff_format
@@ -349,7 +349,7 @@ class Recording:
             finally:
                 it.close()
 
-    def intrinsics(self, mount: Any) -> PinholeCamera | None:
+    def intrinsics(self, mount: MountCalibration | None) -> PinholeCamera | None:
         """The camera the depth frames are read with: the first camera info, else ``mount``'s.
 
         Without camera info nothing else compares the mount file's resolution with the
@@ -367,7 +367,7 @@ class Recording:
         RecordingError
             The mount's resolution is not the depth images' (names the depth topic).
         """
-        cam = getattr(mount, "camera", None)
+        cam = mount.camera if mount is not None else None
         if self.camera is not None or cam is None:
             return self.camera
         topic = self.topic_map.depth
